@@ -1,0 +1,136 @@
+"""What an environment is, declared once: `EnvSpec` and its parts.
+
+Every environment module ends with one `SPEC = EnvSpec(...)` and is named
+once in `envs_mjx._SPECS`. Everything above the physics — training presets,
+the LTL agent's settings, the primitive skills, pictures, task families and
+evaluation suites — reads that spec: the CLI, the trainer, the agent, the
+suites and the table scripts never name an environment.
+
+The spec is plain data and callables (no import of `gcrl_ltl`, so `envs_mjx`
+stays below it): presets are dotted overrides of `gcrl_ltl.config.TrainConfig`
+(`{"ppo.lr": 3e-4, ...}`), task families name one of the generic samplers of
+`gcrl_ltl.tasks` with its parameters. Values fixed by training (γ, goal
+vectors, the episode length) are read back from a checkpoint's metadata, not
+declared here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+from types import MappingProxyType
+from typing import Any
+
+
+def frozen(mapping: Mapping[str, Any] | None = None, **items: Any) -> Mapping[str, Any]:
+    """A read-only mapping (specs are shared; nothing may mutate them)."""
+    return MappingProxyType({**(mapping or {}), **items})
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskFamily:
+    """A named family of task formulas.
+
+    Attributes:
+      sampler: name of a generic sampler of `gcrl_ltl.tasks.SAMPLERS`
+        (`"eventually"`, `"until"`, `"pattern"`, `"fixed"`).
+      timeout: step limit of an episode in the paper's evaluation.
+      description: one line, for listings.
+      params: the sampler's parameters (e.g. `pattern="F({a} & F {b})"`).
+    """
+
+    sampler: str
+    timeout: int
+    description: str = ""
+    params: Mapping[str, Any] = dataclasses.field(default_factory=frozen)
+
+
+@dataclasses.dataclass(frozen=True)
+class AgentSettings:
+    """How the LTL agent acts in the environment (Fig. 5, Sec. 3.3).
+
+    Attributes:
+      sigma: default danger threshold σ of the reach-avoid rule.
+      exclusive: at most one proposition holds at a time (planner option).
+      action_scores: what scores actions per goal in Fig. 5's argmax/argmin:
+        `"q"` (the Q head, as the paper) or `"policy"` (`log π(a | s, g)`).
+      avoid_temperature: randomness of the blocked action when avoiding; 0 is
+        Fig. 5's argmax.
+      omega: ω of the lasso cost `w(p) + ω·w(q)`.
+      combine_when_avoiding: continuous envs over primitives take Fig. 5's
+        combined action "s + t" when avoiding; discrete envs take `t`.
+      primitive_temperature: action scale of the primitives when acting.
+    """
+
+    sigma: float
+    exclusive: bool = True
+    action_scores: str = "q"
+    avoid_temperature: float = 0.0
+    omega: float = 5.0
+    combine_when_avoiding: bool = False
+    primitive_temperature: float = 1.0
+
+
+@dataclasses.dataclass(frozen=True)
+class SkillSpec:
+    """The primitive skills UP/DOWN/LEFT/RIGHT of an environment (App. G.2).
+
+    Attributes:
+      checkpoint: name of the committed primitive weights (`checkpoints/<name>.npz`).
+      train_overrides: env config for training the skills (e.g. no walls).
+      sensors: `obs[..., O] -> float[..., S]`, what a skill observes.
+      sensor_size: S.
+      planar_position: `state -> float[2]`, the (x, y) whose velocity is rewarded.
+      reward: `(state, next_state, action, velocity[2], axis[2]) -> float[]`,
+        the skill reward for moving along the world-frame unit vector `axis`
+        (`velocity` = planar displacement / dt).
+      episode_length: training episode length.
+      ppo: dotted overrides of `gcrl_ltl.ppo.PPOConfig` for training the skills.
+    """
+
+    checkpoint: str
+    train_overrides: Mapping[str, Any]
+    sensors: Callable[[Any], Any]
+    sensor_size: int
+    planar_position: Callable[[Any], Any]
+    reward: Callable[..., Any]
+    episode_length: int = 300
+    ppo: Mapping[str, Any] = dataclasses.field(default_factory=frozen)
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvSpec:
+    """Everything the project needs to know about one environment.
+
+    Attributes:
+      name: registry name (`envs_mjx.make(name)`).
+      make: `(**config_overrides) -> Env`, builds the environment.
+      description: one line, for `--help` and listings.
+      agent: the LTL agent's settings.
+      presets: training presets, each a mapping of dotted `TrainConfig`
+        overrides; the first is the default.
+      families: task families of this environment, by name.
+      suites: named evaluation suites: tuples of family names.
+      position: `state -> float[2]`, the agent's position (for pictures).
+      layout: batched `state -> dict of arrays`, the layouts (for pictures).
+      draw: `(layout, positions[T, 2], path, title) -> path` draws one episode
+        (imports matplotlib lazily).
+      skills: the primitive skills, if the agent acts through them.
+    """
+
+    name: str
+    make: Callable[..., Any]
+    description: str
+    agent: AgentSettings
+    presets: Mapping[str, Mapping[str, Any]]
+    families: Mapping[str, TaskFamily]
+    suites: Mapping[str, tuple[str, ...]]
+    position: Callable[[Any], Any]
+    layout: Callable[[Any], Mapping[str, Any]]
+    draw: Callable[..., str]
+    skills: SkillSpec | None = None
+
+    @property
+    def default_preset(self) -> str:
+        """The first preset's name."""
+        return next(iter(self.presets))
