@@ -38,6 +38,8 @@ import jax.numpy as jnp
 import numpy as np
 from brax.envs.base import Env, State
 
+from envs_mjx.spec import AgentSettings, EnvSpec, TaskFamily, frozen
+
 # Moves in (row, col): UP, DOWN, LEFT, RIGHT (LTL2Action's order).
 _DELTAS = np.array([(-1, 0), (1, 0), (0, -1), (0, 1)], dtype=np.int32)
 _POOL_BATCH = 1 << 16
@@ -130,6 +132,9 @@ class LetterWorld(Env):
 
     `step` keeps every other `info` entry untouched, so wrappers may add theirs.
     """
+
+    discrete_actions = True
+    """Whether `step` takes an int action (the trainers read it)."""
 
     def __init__(self, config: LetterWorldConfig | None = None, **overrides):
         """Builds the environment.
@@ -396,3 +401,75 @@ def _grid_symmetries(n: int, wrap: bool) -> np.ndarray:
     shifts = [(dr, dc) for dr in range(n) for dc in range(n)] if wrap else [(0, 0)]
     return np.array([((rr + dr) % n) * n + (cc + dc) % n
                      for rr, cc in dihedral for dr, dc in shifts], dtype=np.int32)
+
+
+# ----------------------------------------------------------------------------- spec
+def _letters_preset() -> dict:
+    """LetterWorld (App. G.4): γ 0.94, Adam lr 1e-3, minibatch 256; hidden sizes and batch
+    shape chosen for a 2-core CPU (the paper's (256, 512, 128) MLPs would make a ~6 MB
+    checkpoint and train ~3x slower).
+
+    The agent-centric view (LTL2Action's `use_agent_centric_view`: the torus rolled so the
+    agent is at the centre) is what makes the task learnable by an MLP: with the absolute
+    view the target's direction depends on the agent's cell and the letter's cell jointly,
+    and 3e6 steps leave argmax-Q reaching the goal in 23 % of episodes (100 % with the
+    agent-centric view). The LTL agent acts by argmax-Q, so the Q targets cover every
+    action (`q_all_actions`) and bootstrap from `max_a Q` (`q_bootstrap="max_q"`): at 1e6
+    steps argmax-Q then takes 2.78 steps to the goal on average instead of 3.09 (PPO's own
+    policy: 3.84)."""
+    return {
+        "env.config": {"agent_centric": True}, "env.episode_length": 75, "env.discrete": True,
+        "ppo.num_envs": 128, "ppo.rollout_len": 32, "ppo.total_steps": 3_000_000,
+        "ppo.epochs": 4, "ppo.minibatches": 16, "ppo.gamma": 0.94, "ppo.gae_lambda": 0.95,
+        "ppo.clip_eps": 0.2, "ppo.ent_coef": 0.01, "ppo.vf_coef": 0.5, "ppo.q_coef": 0.5,
+        "ppo.q_all_actions": True, "ppo.q_bootstrap": "max_q", "ppo.lr": 1e-3,
+        "ppo.lr_schedule": "linear", "ppo.max_grad_norm": 0.5,
+        "ppo.policy_hidden": (256, 128), "ppo.value_hidden": (128, 128),
+        "ppo.q_hidden": (256, 128), "ppo.seed": 0,
+        "goal_value.hidden": (128, 128), "goal_value.lr": 1e-3, "goal_value.rounds": 8,
+        "goal_value.num_envs": 128, "goal_value.length": 75,
+        "goal_value.samples_per_round": 16384, "goal_value.epochs": 4,
+        "goal_value.minibatch_size": 256, "goal_value.j0_fraction": 0.5,
+        "goal_value.seed": 1,
+    }
+
+
+def _layout(state: State) -> dict:
+    return {"letter_map": state.info["letter_map"]}
+
+
+def _position(state: State) -> jax.Array:
+    return state.info["agent"].astype(jnp.float32)
+
+
+SPEC = EnvSpec(
+    name="letters",
+    description="LetterWorld: 7x7 torus, 12 letters at 2 cells each, 4 moves (plain JAX)",
+    # The paper's σ is 0.92. The shipped agent's Q is regressed to `r + γ max_a' Q`, so
+    # Q(s, g, a) ≈ γ^k with k the steps left after `a`: 1 for a move onto `g`, 0.94 for a
+    # move next to it. σ = 0.92 then blocks every move next to a danger, which walls off
+    # targets that sit beside one; σ = 0.95 blocks only moves onto it
+    # (`python scripts/table3_sigma.py --env letters`). Q differs by ~6 % per step, so
+    # argmax blocking loops between two cells: a little randomness breaks the loops.
+    agent=AgentSettings(sigma=0.95, exclusive=True, action_scores="q", avoid_temperature=0.05),
+    presets=frozen(letters=frozen(_letters_preset())),
+    families=frozen(
+        partially_ordered=TaskFamily("eventually", 75, "Eventually_1_5_1_4", frozen(
+            min_depth=1, max_depth=5, min_conjunctions=1, max_conjunctions=4)),
+        depth_15=TaskFamily("eventually", 225, "partially ordered, depth up to 15", frozen(
+            min_depth=1, max_depth=15, min_conjunctions=1, max_conjunctions=4)),
+        conjunctions_12=TaskFamily(
+            "eventually", 225, "partially ordered, up to 12 conjunctions", frozen(
+                min_depth=1, max_depth=5, min_conjunctions=1, max_conjunctions=12)),
+        avoidance=TaskFamily("until", 75, "Until_1_3_1_2", frozen(
+            min_depth=1, max_depth=3, min_conjunctions=1, max_conjunctions=2)),
+    ),
+    suites=frozen(
+        paper=("partially_ordered", "depth_15", "conjunctions_12", "avoidance"),
+        avoidance=("avoidance",),
+    ),
+    position=_position,
+    layout=_layout,
+    draw="gcrl_ltl.plotting:draw_letters",
+)
+"""LetterWorld for the rest of the project (`envs_mjx.spec`)."""

@@ -103,8 +103,7 @@ class EnvSpec:
     """Everything the project needs to know about one environment.
 
     Attributes:
-      name: registry name (`envs_mjx.make(name)`).
-      make: `(**config_overrides) -> Env`, builds the environment.
+      name: registry name (`envs_mjx.make(name)` builds the env).
       description: one line, for `--help` and listings.
       agent: the LTL agent's settings.
       presets: training presets, each a mapping of dotted `TrainConfig`
@@ -113,13 +112,12 @@ class EnvSpec:
       suites: named evaluation suites: tuples of family names.
       position: `state -> float[2]`, the agent's position (for pictures).
       layout: batched `state -> dict of arrays`, the layouts (for pictures).
-      draw: `(layout, positions[T, 2], path, title) -> path` draws one episode
-        (imports matplotlib lazily).
+      draw: `"module:function"` of the picture of one episode,
+        `(layout, positions[T, 2], path, title) -> path` (imported only to draw).
       skills: the primitive skills, if the agent acts through them.
     """
 
     name: str
-    make: Callable[..., Any]
     description: str
     agent: AgentSettings
     presets: Mapping[str, Mapping[str, Any]]
@@ -127,7 +125,7 @@ class EnvSpec:
     suites: Mapping[str, tuple[str, ...]]
     position: Callable[[Any], Any]
     layout: Callable[[Any], Mapping[str, Any]]
-    draw: Callable[..., str]
+    draw: str
     skills: SkillSpec | None = None
 
     @property

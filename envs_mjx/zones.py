@@ -97,6 +97,8 @@ import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
 
+from envs_mjx.spec import AgentSettings, EnvSpec, TaskFamily, frozen
+
 NUM_ZONES = 8
 """Zones per layout: 2 per colour; zone i has colour `propositions[i // 2]`."""
 PROPOSITIONS = ("j", "r", "w", "y")
@@ -255,6 +257,9 @@ class ZoneEnv(Env):
 
     `step` keeps every other `info` entry untouched, so wrappers may add theirs.
     """
+
+    discrete_actions = False
+    """Whether `step` takes an int action (the trainers read it)."""
 
     def __init__(self, config: ZoneEnvConfig | None = None, **overrides):
         """Builds the environment and compiles the MJX model.
@@ -534,3 +539,78 @@ def layout_pool(size: int, seed: int, zone_extent: float, robot_extent: float,
         chunks.append(np.concatenate([robot[ok, None], zones[ok]], axis=1))
         total += int(ok.sum())
     return np.concatenate(chunks)[:size]
+
+
+# ----------------------------------------------------------------------------- spec
+def _zones_preset(hidden: tuple[int, ...]) -> dict:
+    """ZoneEnv, the paper's settings (SPEC.md, App. G.2/G.4): PPO over the primitives,
+    γ 0.998, λ 0.97, clip 0.2, 10 epochs, lr 3e-4, minibatch ~1000, entropy 0.003,
+    1e7 env steps, 24-d goal vectors, timeout 1000, with MLPs of widths `hidden`."""
+    return {
+        "env.episode_length": 1000, "env.goal_dim": 24, "env.discrete": True,
+        "env.primitives": "zone_primitives",
+        "ppo.num_envs": 1024, "ppo.rollout_len": 64, "ppo.total_steps": 10_000_000,
+        "ppo.epochs": 10, "ppo.minibatches": 64, "ppo.gamma": 0.998, "ppo.gae_lambda": 0.97,
+        "ppo.clip_eps": 0.2, "ppo.ent_coef": 0.003, "ppo.vf_coef": 0.5, "ppo.q_coef": 0.5,
+        "ppo.lr": 3e-4, "ppo.lr_schedule": "linear", "ppo.max_grad_norm": 0.5,
+        "ppo.policy_hidden": hidden, "ppo.value_hidden": hidden, "ppo.q_hidden": hidden,
+        "ppo.seed": 0,
+        "goal_value.hidden": (256, 256), "goal_value.lr": 1e-3, "goal_value.rounds": 8,
+        "goal_value.num_envs": 1024, "goal_value.length": 500,
+        "goal_value.samples_per_round": 65536, "goal_value.epochs": 4,
+        "goal_value.minibatch_size": 1024, "goal_value.j0_fraction": 0.5,
+        "goal_value.seed": 1,
+        "checkpoint_every": 20,
+    }
+
+
+def _layout(state: State) -> dict:
+    return {"zones": state.info["zones"]}
+
+
+def _position(state: State) -> jax.Array:
+    return state.pipeline_state.qpos[:2]
+
+
+SPEC = EnvSpec(
+    name="zones",
+    description="ZoneEnv: Safety Gym's Point robot among 8 coloured zones (MuJoCo-MJX)",
+    # The paper's σ is 0.85. With the shipped agent's critic, σ = 0.85 fires the danger
+    # rule ~80 steps from a zone to avoid and the robot often times out detouring;
+    # avoidance over 1000 episodes is 0.917 / 0.967 / 0.970 / 0.942 at σ = 0.85 / 0.90 /
+    # 0.92 / 0.95 (`python scripts/table3_sigma.py --env zones`). With 1000-step episodes
+    # and actions sampled during training, Q(s, g, a) is only regressed for the taken
+    # actions: its argmax reaches a single goal in 68 % of episodes where the policy's
+    # mode reaches it in 100 % (checkpoints/zones.json), so actions are scored by log π.
+    # Discrete action k is one env step of primitive k (evaluation temperature 1.5, the
+    # reference's); when avoiding, the robot takes the combined action "s + t" of Fig. 5.
+    agent=AgentSettings(sigma=0.92, exclusive=True, action_scores="policy",
+                        combine_when_avoiding=True, primitive_temperature=1.5),
+    presets=frozen(
+        # The paper's (512, 1024, 256) networks, for a GPU (1024 envs).
+        zones=frozen(_zones_preset((512, 1024, 256))),
+        # The shipped `checkpoints/zones.npz` settings: within an hour on a 2-core CPU.
+        # A run of 3e6 env steps with 256 envs reached only ~0.3 on Table 1.
+        zones_cpu=frozen(_zones_preset((256, 256))),
+    ),
+    families=frozen(
+        zones_avoidance=TaskFamily("pattern", 1000, "!a U (b & (!c U d))",
+                                   frozen(pattern="!{a} U ({b} & (!{c} U {d}))")),
+        zones_avoid_more=TaskFamily("pattern", 1000, "F(a & X(!b U c)) & G!d",
+                                    frozen(pattern="F({a} & X(!{b} U {c})) & G(!{d})")),
+        zones_chaining=TaskFamily("pattern", 2000, "F(a & F(b & F(c & F d)))",
+                                  frozen(pattern="F({a} & F({b} & F({c} & F({d}))))")),
+        zones_omega_loop=TaskFamily("pattern", 1500, "GF(a & XF b) & G!c",
+                                    frozen(pattern="G(F({a} & X(F({b})))) & G(!{c})")),
+        zones_omega_stability=TaskFamily("pattern", 1500, "FG a", frozen(pattern="F(G({a}))")),
+    ),
+    suites=frozen(
+        paper=("zones_avoidance", "zones_avoid_more", "zones_chaining"),
+        omega=("zones_omega_loop", "zones_omega_stability"),
+        avoidance=("zones_avoidance",),
+    ),
+    position=_position,
+    layout=_layout,
+    draw="gcrl_ltl.plotting:draw_zones",
+)
+"""ZoneEnv for the rest of the project (`envs_mjx.spec`)."""

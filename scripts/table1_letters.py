@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import argparse
 
-from gcrl_ltl.suites import run_table
+from gcrl_ltl.suites import run_table, suites
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -23,5 +23,5 @@ if __name__ == "__main__":
     parser.add_argument("--replan-every", type=int)
     parser.add_argument("--sigma", type=float, help="danger threshold (default: the agent's)")
     args = parser.parse_args()
-    run_table(args.agent, ("partially_ordered", "depth_15", "conjunctions_12", "avoidance"),
+    run_table(args.agent, suites("letters")["paper"],
               args.episodes, args.seed, replan_every=args.replan_every, sigma=args.sigma)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import argparse
 
-from gcrl_ltl.suites import SUITES, run_table
+from gcrl_ltl.suites import run_table, suites
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -22,5 +22,5 @@ if __name__ == "__main__":
     parser.add_argument("--replan-every", type=int)
     parser.add_argument("--sigma", type=float, help="danger threshold (default: the agent's)")
     args = parser.parse_args()
-    run_table(args.agent, SUITES["zones"]["paper"], args.episodes, args.seed,
+    run_table(args.agent, suites("zones")["paper"], args.episodes, args.seed,
               replan_every=args.replan_every, sigma=args.sigma)

@@ -10,6 +10,8 @@ from pathlib import Path
 
 from gcrl_ltl.cli import CommandError, Handler, planner_errors
 
+_AGENT_HELP = "a shipped checkpoint name (the environment's name) or a .npz path"
+
 
 def _load_agent(name: str):
     from gcrl_ltl.agent import LTLAgent
@@ -37,8 +39,15 @@ def _run_kwargs(args: argparse.Namespace) -> dict:
 
 def configure_train(parser: argparse.ArgumentParser) -> Handler:
     """Arguments of ``gcrl-ltl train``."""
-    parser.add_argument("env", help="environment: letters or zones")
-    parser.add_argument("--preset", default=None, help="config preset (default: the env's)")
+    import envs_mjx
+    from gcrl_ltl.config import presets
+
+    by_env = {n: [p for p, e in presets().items() if e == n] for n in envs_mjx.names()}
+    parser.add_argument("env", choices=envs_mjx.names(), metavar="ENV",
+                        help="environment: " + "; ".join(
+                            f"{n} (presets {', '.join(p)})" for n, p in by_env.items()))
+    parser.add_argument("--preset", default=None,
+                        help="config preset (default: the env's first)")
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE", help="override a config field, e.g. ppo.lr=3e-4")
     parser.add_argument("--out", default="runs", help="output directory")
@@ -60,7 +69,7 @@ def configure_train(parser: argparse.ArgumentParser) -> Handler:
 
 def configure_eval(parser: argparse.ArgumentParser) -> Handler:
     """Arguments of ``gcrl-ltl eval``."""
-    parser.add_argument("agent", help="shipped checkpoint name (letters, zones) or a path")
+    parser.add_argument("agent", help=_AGENT_HELP)
     parser.add_argument("--suite", default="paper", help="suite or task family (default: paper)")
     parser.add_argument("--episodes", type=int, default=1000)
     _common_run_args(parser)
@@ -81,7 +90,7 @@ def configure_eval(parser: argparse.ArgumentParser) -> Handler:
 
 def configure_run(parser: argparse.ArgumentParser) -> Handler:
     """Arguments of ``gcrl-ltl run``."""
-    parser.add_argument("agent", help="shipped checkpoint name (letters, zones) or a path")
+    parser.add_argument("agent", help=_AGENT_HELP)
     parser.add_argument("formula", help="LTL formula over the env's propositions")
     parser.add_argument("--episodes", type=int, default=1)
     parser.add_argument("--timeout", type=int, help="env steps (default: the env's)")

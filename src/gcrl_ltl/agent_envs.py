@@ -1,15 +1,19 @@
-"""How the LTL agent acts in each environment, and where shipped checkpoints live.
+"""How the LTL agent acts in an environment, built from its spec and a checkpoint.
 
-An :class:`AgentEnv` bundles the environment the agent steps (for ZoneEnv the
-discrete primitive-action env), the evaluation settings of the paper (σ, γ,
-timeout) and three small functions: the agent's position (for pictures), how
-a reach-avoid :class:`~gcrl_ltl.reach_avoid.Decision` becomes an env step
-(discrete envs take the blocked goal action ``t``; continuous ones combine
-``s + t``), and the layout of a batch of states (for pictures).
+An :class:`AgentEnv` bundles the environment the agent steps (the primitive-action
+env when the checkpoint was trained over primitive skills), the settings of the
+env's spec (``envs_mjx.spec(name).agent``: σ, exclusive propositions, how actions
+are scored), what training fixed (γ and the episode length, read from the
+checkpoint's metadata) and three small functions: the agent's position (for
+pictures), how a reach-avoid :class:`~gcrl_ltl.reach_avoid.Decision` becomes an
+env step (discrete envs take the blocked goal action ``t``; envs over primitives
+whose spec says so combine ``s + t`` when avoiding), and the layout of a batch
+of states (for pictures). Nothing here names an environment.
 """
 
 from __future__ import annotations
 
+import importlib
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -20,6 +24,7 @@ import jax
 import jax.numpy as jnp
 
 import envs_mjx
+from envs_mjx.spec import EnvSpec
 from gcrl_ltl.checkpoint import (
     Checkpoint,
     CheckpointMismatchError,
@@ -41,8 +46,8 @@ class AgentEnv:
         name: environment name (``envs_mjx.make`` name).
         env: the env the agent steps: ``reset``, ``step``, ``labels``, ``propositions``.
         sigma: default danger threshold σ (Fig. 5).
-        gamma: discount of the reported discounted return.
-        timeout: default episode length.
+        gamma: discount of the reported discounted return (the training γ).
+        timeout: default episode length (the training episode length).
         exclusive: at most one proposition holds at a time (planner option).
         position: ``state -> float[2]`` the agent's position.
         act: ``(state, Decision) -> state`` one env step for a decision.
@@ -70,86 +75,56 @@ class AgentEnv:
     avoid_temperature: float = 0.0
 
 
-def letters(env_config: dict[str, Any] | None = None, **overrides: Any) -> AgentEnv:
-    """LetterWorld: discrete moves, σ = 0.95, γ = 0.94, timeout 75 (paper Sec. 4, G.3).
+def drawing(spec: EnvSpec) -> Callable[..., str]:
+    """The env's picture function (its ``"module:function"`` is imported on first use)."""
+    def draw(layout, positions, path, title=None) -> str:
+        module, _, function = spec.draw.partition(":")
+        return getattr(importlib.import_module(module), function)(layout, positions, path,
+                                                                  title)
+    return draw
 
-    The paper's σ is 0.92. The shipped agent's Q is regressed to ``r + γ max_a' Q``,
-    so Q(s, g, a) ≈ γ^k with k the steps left after ``a``: 1 for a move onto ``g``,
-    0.94 for a move next to it. σ = 0.92 then blocks every move next to a danger,
-    which walls off targets that sit beside one; σ = 0.95 blocks only moves onto
-    it (``python scripts/table3_sigma.py --env letters``).
+
+def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: float,
+              timeout: int, primitives: str | None = None, **overrides: Any) -> AgentEnv:
+    """The agent's view of environment ``name`` (settings from its spec).
+
+    Args:
+        name: a registered environment.
+        env_config: the env config the checkpoint was trained with.
+        gamma: discount of the reported return (the checkpoint's training γ).
+        timeout: default episode length (the checkpoint's).
+        primitives: primitive-skill checkpoint (name or path) the agent acts through.
+        **overrides: env config fields to change (e.g. ``layout_pool_seed``).
     """
-    env = envs_mjx.make("letters", **{**(env_config or {}), **overrides})
-    return AgentEnv(
-        name="letters",
-        env=env,
-        sigma=0.95,
-        gamma=0.94,
-        timeout=75,
-        exclusive=True,
-        position=lambda s: s.info["agent"].astype(jnp.float32),
-        act=lambda s, d: env.step(s, d.goal_action),
-        layout=lambda s: {"letter_map": s.info["letter_map"]},
-        draw=_draw_letters,
-        # Q differs by ~6 % per step (γ = 0.94); argmax blocking loops between two cells.
-        avoid_temperature=0.05,
-    )
+    spec = envs_mjx.spec(name)
+    settings = spec.agent
+    base = envs_mjx.make(name, **{**(env_config or {}), **overrides})
+    if primitives:
+        from gcrl_ltl.primitives import PrimitiveActionEnv, load_primitives
+
+        policy, _ = load_primitives(resolve(primitives))
+        env = PrimitiveActionEnv(base, policy, settings.primitive_temperature)
+    else:
+        env = base
+    act = _acting(env, combine=bool(primitives) and settings.combine_when_avoiding)
+    return AgentEnv(name=name, env=env, sigma=settings.sigma, gamma=float(gamma),
+                    timeout=int(timeout), exclusive=settings.exclusive,
+                    position=spec.position, act=act, layout=spec.layout, draw=drawing(spec),
+                    omega=settings.omega, action_scores=settings.action_scores,
+                    avoid_temperature=settings.avoid_temperature)
 
 
-def _draw_letters(layout, positions, path, title=None) -> str:
-    from gcrl_ltl.plotting import plot_letters
-
-    return plot_letters(layout["letter_map"], positions.astype(int), path, title)
-
-
-def zones(env_config: dict[str, Any] | None = None, *, primitives: str | None = None,
-          temperature: float = 1.5, **overrides: Any) -> AgentEnv:
-    """ZoneEnv through the primitives: σ = 0.92, γ = 0.998, timeout 1000 (Sec. 4, SPEC).
-
-    The paper's σ is 0.85. With the shipped agent's critic, σ = 0.85 fires the
-    danger rule ~80 steps from a zone to avoid and the robot often times out
-    detouring; avoidance over 1000 episodes is 0.917 / 0.967 / 0.970 / 0.942 at
-    σ = 0.85 / 0.90 / 0.92 / 0.95 (``python scripts/table3_sigma.py --env zones``).
-
-    Discrete action k is one env step of primitive k (evaluation temperature 1.5);
-    when avoiding, the robot takes the combined action "s + t" of Fig. 5.
-    """
-    from gcrl_ltl.primitives import DEFAULT_CHECKPOINT, PrimitiveActionEnv, load_primitives
-
-    base = envs_mjx.make("zones", **{**(env_config or {}), **overrides})
-    policy, _ = load_primitives(resolve(primitives) if primitives else DEFAULT_CHECKPOINT)
-    env = PrimitiveActionEnv(base, policy, temperature)
+def _acting(env: Any, combine: bool) -> Callable[[Any, Decision], Any]:
+    """``(state, Decision) -> state``: the goal action ``t``, or Fig. 5's ``s + t``."""
+    if not combine:
+        return lambda s, d: env.step(s, d.goal_action)
 
     def act(state, d: Decision):
         single = env.primitive_actions(state.obs)[d.goal_action]
         both = env.combined_action(state.obs, d.safe_action, d.goal_action)
         return env.step_continuous(state, jnp.where(d.avoiding, both, single))
 
-    return AgentEnv(
-        name="zones",
-        env=env,
-        sigma=0.92,
-        gamma=0.998,
-        timeout=1000,
-        exclusive=True,
-        position=lambda s: s.pipeline_state.qpos[:2],
-        act=act,
-        layout=lambda s: {"zones": s.info["zones"]},
-        draw=_draw_zones,
-        # With 1000-step episodes and actions sampled during training, Q(s, g, a) is only
-        # regressed for the taken actions: its argmax reaches a single goal in 68 % of
-        # episodes where the policy's mode reaches it in 100 % (checkpoints/zones.json).
-        action_scores="policy",
-    )
-
-
-def _draw_zones(layout, positions, path, title=None) -> str:
-    from gcrl_ltl.plotting import plot_zones
-
-    return plot_zones(layout["zones"], positions, path, title)
-
-
-BUILDERS: dict[str, Callable[..., AgentEnv]] = {"letters": letters, "zones": zones}
+    return act
 
 
 def resolve(name_or_path: str) -> Path:
@@ -177,14 +152,21 @@ def load(name_or_path: str, **overrides: Any) -> tuple[Checkpoint, AgentEnv]:
     ckpt = load_checkpoint(path)
     meta = ckpt.metadata
     env_name = meta.get("env_name")
-    if env_name not in BUILDERS:
+    if env_name not in envs_mjx.names():
         raise ValueError(f"checkpoint {path} is for env {env_name!r}; the agent knows "
-                         f"{', '.join(BUILDERS)}")
-    primitives = meta.get("config", {}).get("env", {}).get("primitives")
-    extra = {"primitives": primitives} if primitives else {}
-    setup = BUILDERS[env_name](meta.get("env_config"), **extra, **overrides)
+                         f"{', '.join(envs_mjx.names())}")
+    config = meta.get("config", {})
+    setup = agent_env(env_name, meta.get("env_config"), gamma=training_gamma(config),
+                      timeout=int(meta["episode_length"]),
+                      primitives=config.get("env", {}).get("primitives"), **overrides)
     _check_fit(meta, setup.env, path)
     return ckpt, setup
+
+
+def training_gamma(config: dict[str, Any]) -> float:
+    """The discount a checkpoint was trained with (its learning algorithm's ``gamma``)."""
+    algorithm = config.get("algorithm", "ppo")
+    return float(config[algorithm]["gamma"])
 
 
 def _check_fit(meta: dict[str, Any], env: Any, path: Path) -> None:

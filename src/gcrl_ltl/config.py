@@ -1,6 +1,7 @@
 """Training configurations: frozen dataclasses, one preset per environment.
 
-A preset is a function returning a :class:`TrainConfig`. Any field can be
+A preset is declared by an environment's spec (``envs_mjx.spec(name).presets``)
+as dotted overrides of the :class:`TrainConfig` defaults. Any field can be
 overridden with dotted keys, from Python (``replace(cfg, **{"ppo.lr": 3e-4})``)
 or from the command line (``apply_overrides(cfg, ["ppo.lr=3e-4",
 "env.config.wrap=false"])``; values are parsed to the type of the field they
@@ -11,7 +12,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -71,82 +72,48 @@ class TrainConfig:
 # ----------------------------------------------------------------------------- presets
 
 
-def letters() -> TrainConfig:
-    """LetterWorld (App. G.4): gamma 0.94, Adam lr 1e-3, minibatch 256; hidden sizes and
-    batch shape chosen for a 2-core CPU (the paper's (256, 512, 128) MLPs would make a
-    ~6 MB checkpoint and train ~3x slower).
+def presets() -> dict[str, str]:
+    """Every training preset's name and the environment that declares it (its spec)."""
+    import envs_mjx
 
-    The env's agent-centric view (LTL2Action's ``use_agent_centric_view``: the torus
-    rolled so the agent is at the centre) is what makes the task learnable by an MLP:
-    with the absolute view the target's direction depends on the agent's cell and the
-    letter's cell jointly, and 3e6 steps leave argmax-Q reaching the goal in 23 % of
-    episodes (100 % with the agent-centric view). The LTL agent acts by argmax-Q, so the
-    Q targets cover every action (``q_all_actions``) and bootstrap from ``max_a Q``
-    (``q_bootstrap="max_q"``): at 1e6 steps argmax-Q then takes 2.78 steps to the goal on
-    average instead of 3.09 (PPO's own policy: 3.84)."""
-    return TrainConfig(
-        env=EnvConfig(name="letters", config={"agent_centric": True}, episode_length=75,
-                      discrete=True),
-        ppo=PPOConfig(
-            num_envs=128, rollout_len=32, total_steps=3_000_000, epochs=4, minibatches=16,
-            gamma=0.94, gae_lambda=0.95, clip_eps=0.2, ent_coef=0.01, vf_coef=0.5, q_coef=0.5,
-            q_all_actions=True, q_bootstrap="max_q", lr=1e-3, lr_schedule="linear",
-            max_grad_norm=0.5,
-            policy_hidden=(256, 128), value_hidden=(128, 128), q_hidden=(256, 128), seed=0,
-        ),
-        goal_value=GoalValueConfig(hidden=(128, 128), lr=1e-3, rounds=8, num_envs=128,
-                                   length=75, samples_per_round=16384, epochs=4,
-                                   minibatch_size=256, j0_fraction=0.5, seed=1),
-    )
+    out: dict[str, str] = {}
+    for spec in envs_mjx.specs():
+        for name in spec.presets:
+            if name in out:
+                raise ValueError(f"preset {name!r} is declared by {out[name]} and {spec.name}")
+            out[name] = spec.name
+    return out
 
 
-def zones() -> TrainConfig:
-    """ZoneEnv, the paper's settings (SPEC.md, App. G.2/G.4): PPO over the primitives,
-    gamma 0.998, lambda 0.97, clip 0.2, 10 epochs, lr 3e-4, minibatch ~1000, entropy
-    0.003, hidden (512, 1024, 256), 1e7 env steps, 24-d goal vectors, timeout 1000.
-    Meant for a GPU (1024 envs)."""
-    return TrainConfig(
-        env=EnvConfig(name="zones", episode_length=1000, goal_dim=24, discrete=True,
-                      primitives="zone_primitives"),
-        ppo=PPOConfig(
-            num_envs=1024, rollout_len=64, total_steps=10_000_000, epochs=10, minibatches=64,
-            gamma=0.998, gae_lambda=0.97, clip_eps=0.2, ent_coef=0.003, vf_coef=0.5,
-            q_coef=0.5, lr=3e-4, lr_schedule="linear", max_grad_norm=0.5,
-            policy_hidden=(512, 1024, 256), value_hidden=(512, 1024, 256),
-            q_hidden=(512, 1024, 256), seed=0,
-        ),
-        goal_value=GoalValueConfig(hidden=(256, 256), lr=1e-3, rounds=8, num_envs=1024,
-                                   length=500, samples_per_round=65536, epochs=4,
-                                   minibatch_size=1024, j0_fraction=0.5, seed=1),
-        checkpoint_every=20,
-    )
+def get_preset(name: str, env_name: str | None = None) -> TrainConfig:
+    """The preset ``name``: :class:`TrainConfig` defaults with the overrides the
+    environment's spec declares for it (``envs_mjx.spec(env).presets[name]``).
 
-
-def zones_cpu() -> TrainConfig:
-    """ZoneEnv within an hour on a 2-core CPU: the paper's settings with (256, 256)
-    networks (the settings of the shipped ``checkpoints/zones.npz``, trained on a
-    GPU). A run of 3e6 env steps with 256 envs reached only ~0.3 on Table 1."""
-    return replace(zones(), **{
-        "ppo.policy_hidden": (256, 256), "ppo.value_hidden": (256, 256),
-        "ppo.q_hidden": (256, 256)})
-
-
-PRESETS: dict[str, Callable[[], TrainConfig]] = {
-    "letters": letters,
-    "zones": zones,
-    "zones_cpu": zones_cpu,
-}
-
-
-def get_preset(name: str) -> TrainConfig:
-    """The preset ``name``.
+    Args:
+        name: a preset name (see :func:`presets`).
+        env_name: the environment it is for; the preset must be one of its presets.
 
     Raises:
-        ValueError: unknown preset.
+        ValueError: unknown preset, or a preset of another environment.
     """
-    if name not in PRESETS:
-        raise ValueError(f"unknown preset {name!r}; known: {', '.join(PRESETS)}")
-    return PRESETS[name]()
+    import envs_mjx
+
+    known = presets()
+    if name not in known:
+        raise ValueError(f"unknown preset {name!r}; known: {', '.join(known)}")
+    if env_name is not None and known[name] != env_name:
+        theirs = [p for p, e in known.items() if e == env_name]
+        raise ValueError(f"preset {name!r} is for {known[name]}, not {env_name}; presets of "
+                         f"{env_name}: {', '.join(theirs) or '(none)'}")
+    overrides = envs_mjx.spec(known[name]).presets[name]
+    return replace(TrainConfig(), **{"env.name": known[name], **overrides})
+
+
+def default_preset(env_name: str) -> str:
+    """The first preset an environment declares."""
+    import envs_mjx
+
+    return envs_mjx.spec(env_name).default_preset
 
 
 # ----------------------------------------------------------------------------- overrides

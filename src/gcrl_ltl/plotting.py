@@ -102,6 +102,13 @@ def plot_letters(
     return save(fig, path)
 
 
+def draw_letters(layout: dict, positions: np.ndarray, path: str | os.PathLike,
+                 title: str | None = None) -> str:
+    """LetterWorld's picture of one episode (its spec's ``draw``): `plot_letters` of
+    ``layout["letter_map"]`` and the agent cells ``positions`` int[T, 2]."""
+    return plot_letters(layout["letter_map"], np.asarray(positions).astype(int), path, title)
+
+
 # ----------------------------------------------------------------------- ZoneEnv
 ZONE_COLOURS = {"j": "black", "r": "tab:red", "w": "lightgrey", "y": "gold"}
 """Fill colour of each ZoneEnv proposition's zones."""
@@ -148,3 +155,10 @@ def plot_zones(
     ax.set_xlim(-margin, margin)
     ax.set_ylim(-margin, margin)
     return save(fig, path)
+
+
+def draw_zones(layout: dict, positions: np.ndarray, path: str | os.PathLike,
+               title: str | None = None) -> str:
+    """ZoneEnv's picture of one episode (its spec's ``draw``): `plot_zones` of
+    ``layout["zones"]`` and the robot positions float[T, 2]."""
+    return plot_zones(layout["zones"], positions, path, title)

@@ -8,24 +8,18 @@ over freshly drawn layouts and formulas, with the seed recorded.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from gcrl_ltl.tasks import FAMILIES, sample_tasks
 
-SUITES: dict[str, dict[str, tuple[str, ...]]] = {
-    "letters": {
-        "paper": ("partially_ordered", "depth_15", "conjunctions_12", "avoidance"),
-        "avoidance": ("avoidance",),
-    },
-    "zones": {
-        "paper": ("zones_avoidance", "zones_avoid_more", "zones_chaining"),
-        "omega": ("zones_omega_loop", "zones_omega_stability"),
-        "avoidance": ("zones_avoidance",),
-    },
-}
-"""Named suites per environment: tuples of :data:`gcrl_ltl.tasks.FAMILIES` keys."""
+
+def suites(env_name: str) -> Mapping[str, tuple[str, ...]]:
+    """The named suites an environment declares (tuples of :data:`FAMILIES` keys)."""
+    import envs_mjx
+
+    return envs_mjx.spec(env_name).suites
 
 
 @dataclass(frozen=True)
@@ -55,12 +49,12 @@ class FamilyResult:
 
 def suite_families(env_name: str, suite: str) -> tuple[str, ...]:
     """The families of a suite, or a single family name; ``ValueError`` if unknown."""
-    suites = SUITES.get(env_name, {})
-    if suite in suites:
-        return suites[suite]
+    named = suites(env_name)
+    if suite in named:
+        return named[suite]
     if suite in FAMILIES:
         return (suite,)
-    raise ValueError(f"unknown suite {suite!r} for {env_name}; suites: {', '.join(suites)}; "
+    raise ValueError(f"unknown suite {suite!r} for {env_name}; suites: {', '.join(named)}; "
                      f"or a task family: {', '.join(FAMILIES)}")
 
 

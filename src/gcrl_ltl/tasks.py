@@ -1,8 +1,9 @@
 """Seeded samplers of LTL task formulas (Spot syntax) for the evaluation suites.
 
 `sample_tasks(family, n, props, seed, **params)` returns `n` formula strings
-that `planner.ltl.parse` reads. `FAMILIES` names the paper's suites (Sec. 4,
-Table 1, App. D–E) with their parameters and step limits.
+that `planner.ltl.parse` reads. `FAMILIES` names the generic samplers and the
+task families each environment declares in its `envs_mjx` spec (the paper's
+suites, Sec. 4, Table 1, App. D–F, with their parameters and step limits).
 
 LetterWorld suites follow LTL2Action's samplers (`src/ltl_samplers.py`):
 
@@ -149,44 +150,40 @@ class Family:
     description: str
 
 
-def _family(sampler: Sampler, timeout=None, env=None, description="", **params) -> Family:
-    return Family(sampler, MappingProxyType(params), timeout, env, description)
-
-
-FAMILIES: Mapping[str, Family] = MappingProxyType({
-    # Generic samplers: pass the parameters.
-    "eventually": _family(eventually_sampler, description="LTL2Action EventuallySampler"),
-    "until": _family(until_sampler, description="LTL2Action UntilTaskSampler"),
-    "fixed": _family(fixed_sampler, description="one given formula (formula=...)"),
-    # LetterWorld (Sec. 4, Fig. 6, Table 1).
-    "partially_ordered": _family(
-        eventually_sampler, 75, "letters", "Eventually_1_5_1_4",
-        min_depth=1, max_depth=5, min_conjunctions=1, max_conjunctions=4),
-    "depth_15": _family(
-        eventually_sampler, 225, "letters", "partially ordered, depth up to 15",
-        min_depth=1, max_depth=15, min_conjunctions=1, max_conjunctions=4),
-    "conjunctions_12": _family(
-        eventually_sampler, 225, "letters", "partially ordered, up to 12 conjunctions",
-        min_depth=1, max_depth=5, min_conjunctions=1, max_conjunctions=12),
-    "avoidance": _family(
-        until_sampler, 75, "letters", "Until_1_3_1_2",
-        min_depth=1, max_depth=3, min_conjunctions=1, max_conjunctions=2),
-    # ZoneEnv (SPEC, Table 1, App. D-E).
-    "zones_avoidance": _family(
-        pattern_sampler, 1000, "zones", "!a U (b & (!c U d))",
-        pattern="!{a} U ({b} & (!{c} U {d}))"),
-    "zones_avoid_more": _family(
-        pattern_sampler, 1000, "zones", "F(a & X(!b U c)) & G!d",
-        pattern="F({a} & X(!{b} U {c})) & G(!{d})"),
-    "zones_chaining": _family(
-        pattern_sampler, 2000, "zones", "F(a & F(b & F(c & F d)))",
-        pattern="F({a} & F({b} & F({c} & F({d}))))"),
-    "zones_omega_loop": _family(
-        pattern_sampler, 1500, "zones", "GF(a & XF b) & G!c",
-        pattern="G(F({a} & X(F({b})))) & G(!{c})"),
-    "zones_omega_stability": _family(
-        pattern_sampler, 1500, "zones", "FG a", pattern="F(G({a}))"),
+SAMPLERS: Mapping[str, Sampler] = MappingProxyType({
+    "eventually": eventually_sampler,
+    "until": until_sampler,
+    "pattern": pattern_sampler,
+    "fixed": fixed_sampler,
 })
+"""The generic samplers, by the name an `envs_mjx.spec.TaskFamily` gives."""
+
+_GENERIC = {
+    "eventually": Family(eventually_sampler, MappingProxyType({}), None, None,
+                         "LTL2Action EventuallySampler"),
+    "until": Family(until_sampler, MappingProxyType({}), None, None,
+                    "LTL2Action UntilTaskSampler"),
+    "fixed": Family(fixed_sampler, MappingProxyType({}), None, None,
+                    "one given formula (formula=...)"),
+}
+
+
+def _registered_families() -> dict[str, Family]:
+    """The generic samplers (pass the parameters) and every registered env's families."""
+    import envs_mjx
+
+    out = dict(_GENERIC)
+    for spec in envs_mjx.specs():
+        for name, fam in spec.families.items():
+            if name in out:
+                raise ValueError(f"task family {name!r} of {spec.name} is declared twice")
+            out[name] = Family(SAMPLERS[fam.sampler], fam.params, fam.timeout, spec.name,
+                               fam.description)
+    return out
+
+
+FAMILIES: Mapping[str, Family] = MappingProxyType(_registered_families())
+"""Every task family by name: the generic ones and those the environments declare."""
 
 
 def sample_tasks(

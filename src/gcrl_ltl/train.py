@@ -211,8 +211,8 @@ def train_goal_conditioned(
         Path of the final ``.npz`` (or of the training state if stopped early).
     """
     t_start = time.perf_counter()
-    cfg = C.apply_overrides(C.get_preset(preset or env_name), overrides)
-    cfg = C.replace(cfg, **{"env.name": env_name})
+    cfg = C.get_preset(preset or C.default_preset(env_name), env_name)
+    cfg = C.apply_overrides(cfg, overrides)
     name = name or env_name
     out = Path(out_dir)
     state_path = out / f"{name}.train"
@@ -266,7 +266,8 @@ def main(argv: Sequence[str] | None = None) -> None:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("env", help=f"environment ({', '.join(envs_mjx.names())})")
     p.add_argument("overrides", nargs="*", help="config overrides key=value")
-    p.add_argument("--preset", default=None, help=f"preset ({', '.join(C.PRESETS)})")
+    p.add_argument("--preset", default=None, help="preset (default: the env's first; "
+                   "see gcrl_ltl.config.presets())")
     p.add_argument("--out", default="checkpoints", help="output directory")
     p.add_argument("--name", default=None, help="checkpoint name (default: ENV)")
     p.add_argument("--resume", action="store_true", help="continue from the training state")
