@@ -37,12 +37,17 @@ class TaskFamily:
       timeout: step limit of an episode in the paper's evaluation.
       description: one line, for listings.
       params: the sampler's parameters (e.g. `pattern="F({a} & F {b})"`).
+      rounds: for ω-formulas judged by progress: an episode succeeds when a run
+        of the formula's automaton visits accepting states at least this often
+        (`planner.monitor.Monitor.accepting_visits`); 0 = the monitor's
+        finite-trace success.
     """
 
     sampler: str
     timeout: int
     description: str = ""
     params: Mapping[str, Any] = dataclasses.field(default_factory=frozen)
+    rounds: int = 0
 
 
 @dataclasses.dataclass(frozen=True)

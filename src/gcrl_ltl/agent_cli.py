@@ -50,18 +50,27 @@ def configure_train(parser: argparse.ArgumentParser) -> Handler:
                         help="config preset (default: the env's first)")
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE", help="override a config field, e.g. ppo.lr=3e-4")
-    parser.add_argument("--out", default="runs", help="output directory")
+    parser.add_argument("--out", default="runs", help="output directory (default: runs)")
+    parser.add_argument("--name", default=None, help="checkpoint name (default: ENV)")
     parser.add_argument("--resume", action="store_true", help="continue from the last save")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
     def handler(args: argparse.Namespace) -> int:
         from gcrl_ltl.train import train_goal_conditioned
 
         try:
             path = train_goal_conditioned(args.env, args.preset, args.overrides,
-                                          Path(args.out), resume=args.resume)
+                                          Path(args.out), resume=args.resume,
+                                          progress=not args.no_progress, name=args.name)
         except (KeyError, ValueError) as e:
             raise CommandError(str(e)) from e
         print(f"checkpoint: {path}")
+        if path.suffix == ".npz":
+            from gcrl_ltl.checkpoint import read_metadata
+
+            evaluation = read_metadata(path).get("evaluation")
+            if evaluation:
+                print(f"evaluation: {evaluation}")
         return 0
 
     return handler

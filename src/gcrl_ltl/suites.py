@@ -12,7 +12,9 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from gcrl_ltl.tasks import FAMILIES, sample_tasks
+import numpy as np
+
+from gcrl_ltl.tasks import FAMILIES, Family, sample_tasks
 
 
 def suites(env_name: str) -> Mapping[str, tuple[str, ...]]:
@@ -66,9 +68,21 @@ def evaluate_family(agent: Any, family: str, episodes: int = 1000, seed: int = 0
     formulas = sample_tasks(family, episodes, agent.props, seed)
     start = time.perf_counter()
     result = agent.run_tasks(formulas, seed=seed, timeout=timeout, **run_kwargs)
-    return FamilyResult(family, episodes, timeout, result.success_rate,
-                        result.mean_discounted_return, float(result.accepting_visits.mean()),
-                        time.perf_counter() - start, seed)
+    success, ret = family_success(spec, result)
+    return FamilyResult(family, episodes, timeout, float(success.mean()), ret,
+                        float(result.accepting_visits.mean()), time.perf_counter() - start, seed)
+
+
+def family_success(family: Family, result: Any) -> tuple[np.ndarray, float]:
+    """Per-episode success bool ``[N]`` and the mean discounted return under a family's rule.
+
+    Finite-trace success (the monitor's) by default; for families judged by progress
+    (``family.rounds > 0``) at least that many accepting visits, and the discounted
+    return is not defined (NaN).
+    """
+    if family.rounds:
+        return result.accepting_visits >= family.rounds, float("nan")
+    return result.success, result.mean_discounted_return
 
 
 def evaluate_suite(agent: Any, families: Sequence[str], episodes: int = 1000, seed: int = 0,

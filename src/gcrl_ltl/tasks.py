@@ -139,8 +139,10 @@ class Family:
       sampler: function drawing one formula, `(rng, props, **params) -> str`.
       params: its default parameters (`sample_tasks` keyword arguments override).
       timeout: step limit of an episode in the paper's evaluation, if any.
-      env: environment the suite belongs to ("letters", "zones"), if any.
+      env: environment the suite belongs to, if any.
       description: one line, for listings.
+      rounds: success = at least this many accepting visits (ω-formulas judged by
+        progress); 0 = the monitor's finite-trace success.
     """
 
     sampler: Sampler
@@ -148,6 +150,7 @@ class Family:
     timeout: int | None
     env: str | None
     description: str
+    rounds: int = 0
 
 
 SAMPLERS: Mapping[str, Sampler] = MappingProxyType({
@@ -178,7 +181,7 @@ def _registered_families() -> dict[str, Family]:
             if name in out:
                 raise ValueError(f"task family {name!r} of {spec.name} is declared twice")
             out[name] = Family(SAMPLERS[fam.sampler], fam.params, fam.timeout, spec.name,
-                               fam.description)
+                               fam.description, fam.rounds)
     return out
 
 

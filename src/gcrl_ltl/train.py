@@ -1,7 +1,9 @@
 """The training pipeline: goal-conditioned PPO (+ Q head) -> 𝒱 regression -> checkpoint.
 
-    python -m gcrl_ltl.train letters        # preset "letters" -> checkpoints/letters.*
-    python -m gcrl_ltl.train letters ppo.total_steps=1e6 --out /tmp/run --resume
+    gcrl-ltl train letters                  # preset "letters" -> runs/letters.*
+    gcrl-ltl train letters --set ppo.total_steps=1e6 --out /tmp/run --resume
+
+(``python -m gcrl_ltl.train`` takes the same arguments.)
 
 The Python loop around the jitted update only logs, evaluates and saves. Every
 ``checkpoint_every`` updates the whole training state (parameters, Adam state,
@@ -12,7 +14,6 @@ result as an uninterrupted run.
 
 from __future__ import annotations
 
-import argparse
 import platform
 import subprocess
 import sys
@@ -188,7 +189,7 @@ def train_goal_conditioned(
     env_name: str,
     preset: str | None = None,
     overrides: Sequence[str] = (),
-    out_dir: str | Path = "checkpoints",
+    out_dir: str | Path = "runs",
     resume: bool = False,
     progress: bool = True,
     name: str | None = None,
@@ -241,8 +242,9 @@ def train_goal_conditioned(
                      for k, v in params.items()},
         "config": C.to_dict(cfg),
         "training": {
-            "command": " ".join(["python -m gcrl_ltl.train", env_name,
-                                 *([f"--preset {preset}"] if preset else []), *overrides]),
+            "command": " ".join(["gcrl-ltl train", env_name,
+                                 *([f"--preset {preset}"] if preset else []),
+                                 *(f"--set {o}" for o in overrides)]),
             "how": "goal-conditioned PPO with a Q head (Alg. 1), then regression of the "
                    "goal-value function on goal-chasing trajectories (Eq. 5)",
             "env_steps": ppo_log["env_steps"], "updates": ppo_log["updates"],
@@ -261,25 +263,10 @@ def train_goal_conditioned(
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    """Command line: ``python -m gcrl_ltl.train ENV [key=value ...] [--out DIR] [--resume]``."""
-    p = argparse.ArgumentParser(prog="python -m gcrl_ltl.train", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("env", help=f"environment ({', '.join(envs_mjx.names())})")
-    p.add_argument("overrides", nargs="*", help="config overrides key=value")
-    p.add_argument("--preset", default=None, help="preset (default: the env's first; "
-                   "see gcrl_ltl.config.presets())")
-    p.add_argument("--out", default="checkpoints", help="output directory")
-    p.add_argument("--name", default=None, help="checkpoint name (default: ENV)")
-    p.add_argument("--resume", action="store_true", help="continue from the training state")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    args = p.parse_args(argv)
-    path = train_goal_conditioned(args.env, args.preset, args.overrides, args.out,
-                                  args.resume, not args.no_progress, args.name)
-    print(path)
-    meta = ck.load_checkpoint(path).metadata if path.suffix == ".npz" else {}
-    if "evaluation" in meta:
-        print({k: v for k, v in meta["evaluation"].items()})
-    sys.stdout.flush()
+    """``python -m gcrl_ltl.train ...`` is ``gcrl-ltl train ...`` (one entry point)."""
+    from gcrl_ltl.cli import main as cli_main
+
+    sys.exit(cli_main(["train", *(sys.argv[1:] if argv is None else argv)]))
 
 
 if __name__ == "__main__":
