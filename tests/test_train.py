@@ -57,7 +57,7 @@ def test_resume_equals_uninterrupted_run(tmp_path):
     np.testing.assert_allclose(full.env_state.obs, resumed.env_state.obs)
     # a training state saved under another configuration is refused
     other = C.replace(cfg, **{"ppo.lr": 1e-4})
-    with pytest.raises(ck.CheckpointMismatchError, match="configuration"):
+    with pytest.raises(ck.CheckpointMismatchError, match="ppo.lr was 0.003, now 0.0001"):
         run_ppo(env, other, tmp_path / "b.train", resume=True, progress=False)
 
 
@@ -79,3 +79,46 @@ def test_pipeline_end_to_end_on_letters(tmp_path):
     assert set(meta["evaluation"]) >= {"policy_mode", "q_argmax", "policy_sample", "goal_value"}
     assert ckpt.goal_vectors.shape == (12, 49)
     assert (tmp_path / "letters.train.npz").exists()
+
+
+def test_a_diverging_run_stops_at_the_first_nan_and_keeps_the_last_good_state(tmp_path):
+    from gcrl_ltl.train import TrainingDivergedError
+
+    env = ChainGoalEnv()
+    bad = C.replace(_small_cfg(), **{"ppo.lr": float("inf")})
+    with pytest.raises(TrainingDivergedError, match="update 1: .* is not finite"):
+        run_ppo(env, bad, tmp_path / "run.train", progress=False)
+    assert ck.read_metadata(tmp_path / "run.train")["updates"] == 0
+    _, kept, _ = run_ppo(env, bad, tmp_path / "run.train", resume=True, progress=False,
+                         stop_after=0)
+    assert int(kept.update) == 0
+    assert all(np.isfinite(np.asarray(x)).all() for x in jax.tree.leaves(kept.params))
+
+
+def test_resume_may_extend_the_run_but_names_fields_that_change_the_result(tmp_path):
+    env, cfg = ChainGoalEnv(), _small_cfg()
+    run_ppo(env, cfg, tmp_path / "run.train", progress=False)
+    longer = C.replace(cfg, **{"ppo.total_steps": cfg.ppo.total_steps * 2,
+                               "checkpoint_every": 5})
+    _, ts, log = run_ppo(env, longer, tmp_path / "run.train", resume=True, progress=False)
+    assert log["started_at_update"] == cfg.ppo.num_updates
+    assert int(ts.update) == longer.ppo.num_updates
+    with pytest.raises(ck.CheckpointMismatchError, match="ppo.lr was 0.003, now 0.001"):
+        run_ppo(env, C.replace(cfg, **{"ppo.lr": 1e-3}), tmp_path / "run.train", resume=True,
+                progress=False)
+
+
+@pytest.mark.parametrize("override, message", [
+    ("ppo.num_envs=0", "ppo.num_envs = 0: must be > 0"),
+    ("ppo.gamma=2", r"ppo.gamma = 2.0: must be in \(0, 1\]"),
+    ("ppo.lr=nan", "ppo.lr = nan: must be a finite number"),
+    ("checkpoint_every=0", "checkpoint_every = 0: must be > 0"),
+    ("env.config.nope=1", "env.config.nope: letters has no such setting"),
+    ("env.name=zones", "chosen by the ENV argument"),
+])
+def test_bad_settings_are_refused_before_training(tmp_path, override, message):
+    from gcrl_ltl.validation import ConfigError
+
+    with pytest.raises(ConfigError, match=message):
+        train_goal_conditioned("letters", overrides=[override], out_dir=tmp_path,
+                               progress=False)

@@ -6,6 +6,7 @@ Imported only when one of them runs (see :mod:`gcrl_ltl.cli`).
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from gcrl_ltl.cli import CommandError, Handler, planner_errors
@@ -56,14 +57,19 @@ def configure_train(parser: argparse.ArgumentParser) -> Handler:
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
     def handler(args: argparse.Namespace) -> int:
-        from gcrl_ltl.train import train_goal_conditioned
+        from gcrl_ltl.train import TrainingDivergedError, train_goal_conditioned
 
         try:
             path = train_goal_conditioned(args.env, args.preset, args.overrides,
                                           Path(args.out), resume=args.resume,
                                           progress=not args.no_progress, name=args.name)
-        except (KeyError, ValueError) as e:
+        except KeyError as e:
+            raise CommandError(str(e.args[0]) if e.args else str(e)) from e
+        except ValueError as e:
             raise CommandError(str(e)) from e
+        except TrainingDivergedError as e:
+            print(f"gcrl-ltl train: {e}", file=sys.stderr)
+            return 1
         print(f"checkpoint: {path}")
         if path.suffix == ".npz":
             from gcrl_ltl.checkpoint import read_metadata

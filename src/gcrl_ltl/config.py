@@ -16,6 +16,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from gcrl_ltl import validation as V
 from gcrl_ltl.goal_value_train import GoalValueConfig
 from gcrl_ltl.ppo import PPOConfig
 
@@ -114,6 +115,85 @@ def default_preset(env_name: str) -> str:
     import envs_mjx
 
     return envs_mjx.spec(env_name).default_preset
+
+
+# ----------------------------------------------------------------------------- validation
+
+
+def _rules() -> dict[str, V.Rule]:
+    from gcrl_ltl.nn import ACTIVATIONS
+
+    pos, unit = V.positive(), V.unit_interval()
+    rules: dict[str, V.Rule] = {
+        "env.episode_length": pos, "env.primitive_temperature": pos,
+        "env.goal_seed": V.at_least(0),
+        "checkpoint_every": pos, "eval.num_envs": pos, "eval.seed": V.at_least(0),
+    }
+    for k in ("num_envs", "rollout_len", "total_steps", "epochs", "minibatches", "clip_eps",
+              "lr", "adam_eps", "max_grad_norm"):
+        rules[f"ppo.{k}"] = pos
+    for k in ("ent_coef", "vf_coef", "q_coef", "seed"):
+        rules[f"ppo.{k}"] = V.at_least(0)
+    rules.update({
+        "ppo.gamma": V.unit_interval(open_low=True), "ppo.gae_lambda": unit,
+        "ppo.policy_hidden": V.widths(), "ppo.value_hidden": V.widths(),
+        "ppo.q_hidden": V.widths(), "ppo.activation": V.one_of(*ACTIVATIONS),
+        "ppo.lr_schedule": V.one_of("linear", "cosine", "constant"),
+        "ppo.q_bootstrap": V.one_of("critic", "max_q"),
+        "goal_value.hidden": V.widths(), "goal_value.j0_fraction": unit,
+        "goal_value.rounds": V.at_least(0), "goal_value.seed": V.at_least(0),
+    })
+    for k in ("lr", "num_envs", "length", "samples_per_round", "epochs", "minibatch_size",
+              "max_grad_norm"):
+        rules[f"goal_value.{k}"] = pos
+    return rules
+
+
+def validate(cfg: TrainConfig) -> TrainConfig:
+    """Check every field's range before training starts (one-line :class:`ConfigError`).
+
+    Besides the per-field ranges: a PPO batch must hold at least one minibatch, the
+    𝒱 regression at least one minibatch per round, and ``env.config`` may only name
+    fields of the environment's config dataclass.
+    """
+    import envs_mjx
+
+    V.check_dataclass(cfg, _rules())
+    p = cfg.ppo
+    if p.minibatches > p.steps_per_update:
+        raise V.ConfigError(f"ppo.minibatches = {p.minibatches}: must be at most "
+                            f"ppo.num_envs * ppo.rollout_len = {p.steps_per_update}")
+    g = cfg.goal_value
+    if g.minibatch_size > g.samples_per_round:
+        raise V.ConfigError(f"goal_value.minibatch_size = {g.minibatch_size}: must be at most "
+                            f"goal_value.samples_per_round = {g.samples_per_round}")
+    if g.length > cfg.env.episode_length:
+        raise V.ConfigError(f"goal_value.length = {g.length}: must be at most "
+                            f"env.episode_length = {cfg.env.episode_length}")
+    if cfg.env.name not in envs_mjx.names():
+        raise V.ConfigError(f"env.name = {cfg.env.name!r}: must be one of "
+                            f"{', '.join(envs_mjx.names())}")
+    known = env_config_fields(cfg.env.name)
+    unknown = sorted(set(cfg.env.config) - set(known))
+    if unknown:
+        raise V.ConfigError(f"env.config.{unknown[0]}: {cfg.env.name} has no such setting; "
+                            f"known: {', '.join(known)}")
+    return cfg
+
+
+def env_config_fields(env_name: str) -> tuple[str, ...]:
+    """The settings ``env.config.<field>`` may name: the env config dataclass's fields."""
+    import inspect
+    import typing
+
+    import envs_mjx
+
+    cls = envs_mjx.env_class(env_name)
+    hint = typing.get_type_hints(cls.__init__).get("config")
+    config_cls = next((a for a in typing.get_args(hint) if dataclasses.is_dataclass(a)), hint)
+    if not (inspect.isclass(config_cls) and dataclasses.is_dataclass(config_cls)):
+        return ()
+    return tuple(f.name for f in dataclasses.fields(config_cls))
 
 
 # ----------------------------------------------------------------------------- overrides

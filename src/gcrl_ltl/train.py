@@ -28,6 +28,7 @@ import numpy as np
 import envs_mjx
 from gcrl_ltl import checkpoint as ck
 from gcrl_ltl import config as C
+from gcrl_ltl import validation as V
 from gcrl_ltl.evaluation import evaluate_goal_reaching, goal_value_sanity
 from gcrl_ltl.goal_value_train import make_goal_value_trainer
 from gcrl_ltl.goals import GoalEnv
@@ -84,9 +85,9 @@ def run_ppo(
     """
     pcfg = cfg.ppo
     resuming = resume and state_path is not None and ck.paths(state_path)[0].exists()
-    if resuming and ck.read_metadata(state_path).get("config") != C.to_dict(cfg):
-        raise ck.CheckpointMismatchError(
-            f"{state_path}: saved with another configuration; cannot resume")
+    if resuming:
+        check_resumable(ck.read_metadata(state_path).get("config", {}), C.to_dict(cfg),
+                        state_path)
     trainer = trainer or make_trainer(env, pcfg, discrete=cfg.env.discrete)
     ts = trainer.init(jax.random.key(pcfg.seed))
     log: dict[str, Any] = {"wall_time_s": 0.0, "curve": []}
@@ -106,7 +107,16 @@ def run_ppo(
 
     t_last = time.perf_counter()
     for u in range(start, end):
+        good = ts
         ts, m = trainer.update(ts)
+        bad = first_non_finite(m.loss)
+        if bad is not None:
+            ts = good
+            save(u)
+            raise TrainingDivergedError(
+                f"update {u + 1}: {bad} is not finite; training stopped"
+                + (f", the training state of update {u} is kept in {ck.paths(state_path)[0]}"
+                   if state_path is not None else ""))
         if (u + 1) % curve_every == 0 or u + 1 == end or bar is not None:
             m = jax.device_get(m)
             now = time.perf_counter()
@@ -130,6 +140,52 @@ def run_ppo(
     log["updates"] = int(ts.update)
     log["env_steps"] = int(ts.update) * pcfg.steps_per_update
     return trainer, ts, log
+
+
+RESUMABLE_FIELDS = ("ppo.total_steps", "checkpoint_every", "eval.num_envs", "eval.seed")
+"""Settings that may change on resume: they do not change the result so far (the run
+is extended or shortened; a linear/cosine learning-rate schedule is stretched from the
+current update on). The 𝒱 regression (``goal_value.*``) runs after PPO and may change
+too."""
+
+
+class TrainingDivergedError(RuntimeError):
+    """A loss became NaN or infinite; the message names the update and the metric."""
+
+
+def first_non_finite(metrics: Any) -> str | None:
+    """The name of the first non-finite scalar of a metrics NamedTuple, or None."""
+    values = jax.device_get(metrics)
+    for name, value in zip(values._fields, values, strict=True):
+        if not np.all(np.isfinite(np.asarray(value))):
+            return f"{name} = {np.asarray(value).ravel()[0]}"
+    return None
+
+
+def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict) and k != "config":
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def check_resumable(saved: dict[str, Any], now: dict[str, Any], path: Any) -> None:
+    """Refuse to resume a training state under settings that change the result so far.
+
+    Raises:
+        CheckpointMismatchError: naming every such field with both values.
+    """
+    a, b = _flat(saved), _flat(now)
+    changed = [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)
+               and k not in RESUMABLE_FIELDS and not k.startswith("goal_value.")]
+    if changed:
+        raise ck.CheckpointMismatchError(
+            f"{path}: cannot resume with other settings: "
+            + "; ".join(f"{k} was {a.get(k)!r}, now {b.get(k)!r}" for k in changed)
+            + f" (only {', '.join(RESUMABLE_FIELDS)} and goal_value.* may change)")
 
 
 def run_goal_value(env_resample: Any, trainer: Trainer, params: dict[str, Any],
@@ -214,8 +270,12 @@ def train_goal_conditioned(
     t_start = time.perf_counter()
     cfg = C.get_preset(preset or C.default_preset(env_name), env_name)
     cfg = C.apply_overrides(cfg, overrides)
+    if cfg.env.name != env_name:
+        raise V.ConfigError(f"env.name = {cfg.env.name!r}: the environment is chosen by the "
+                            f"ENV argument ({env_name}), not by an override")
+    C.validate(cfg)
     name = name or env_name
-    out = Path(out_dir)
+    out = V.check_writable_dir("--out", out_dir)
     state_path = out / f"{name}.train"
     env = build_env(cfg.env)
     trainer, ts, ppo_log = run_ppo(env, cfg, state_path, resume, progress, stop_after)
