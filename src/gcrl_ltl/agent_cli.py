@@ -6,12 +6,23 @@ Imported only when one of them runs (see :mod:`gcrl_ltl.cli`).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from gcrl_ltl.cli import CommandError, Handler, planner_errors
 
 _AGENT_HELP = "a shipped checkpoint name (the environment's name) or a .npz path"
+
+
+def _writable(option: str, path: str) -> None:
+    from gcrl_ltl.validation import ConfigError, check_writable_file
+
+    try:
+        check_writable_file(option, path)
+    except ConfigError as e:
+        raise CommandError(str(e)) from None
 
 
 def _load_agent(name: str):
@@ -24,10 +35,36 @@ def _load_agent(name: str):
         raise CommandError(str(e)) from e
 
 
+def integer(low: int) -> Callable[[str], int]:
+    """argparse type: an integer ``>= low`` (``3e6`` accepted)."""
+    def parse(text: str) -> int:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if not math.isfinite(value) or value != int(value) or value < low:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {low}, got {text!r}")
+        return int(value)
+    return parse
+
+
+def fraction(text: str) -> float:
+    """argparse type: a number in (0, 1]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not 0.0 < value <= 1.0:  # also refuses nan
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}")
+    return value
+
+
 def _common_run_args(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--seed", type=int, default=0, help="seed of layouts and tasks")
-    parser.add_argument("--sigma", type=float, help="danger threshold σ (default: the env's)")
-    parser.add_argument("--replan-every", type=int, metavar="H",
+    parser.add_argument("--seed", type=integer(0), default=0,
+                        help="seed of layouts and tasks (default: 0)")
+    parser.add_argument("--sigma", type=fraction,
+                        help="danger threshold σ in (0, 1] (default: the env's)")
+    parser.add_argument("--replan-every", type=integer(1), metavar="H",
                         help="replan from the current state every H steps")
     parser.add_argument("--random-path", action="store_true",
                         help="follow a random accepting lasso (ablation)")
@@ -86,7 +123,8 @@ def configure_eval(parser: argparse.ArgumentParser) -> Handler:
     """Arguments of ``gcrl-ltl eval``."""
     parser.add_argument("agent", help=_AGENT_HELP)
     parser.add_argument("--suite", default="paper", help="suite or task family (default: paper)")
-    parser.add_argument("--episodes", type=int, default=1000)
+    parser.add_argument("--episodes", type=integer(1), default=1000,
+                        help="episodes per family (default: 1000)")
     _common_run_args(parser)
 
     def handler(args: argparse.Namespace) -> int:
@@ -107,12 +145,15 @@ def configure_run(parser: argparse.ArgumentParser) -> Handler:
     """Arguments of ``gcrl-ltl run``."""
     parser.add_argument("agent", help=_AGENT_HELP)
     parser.add_argument("formula", help="LTL formula over the env's propositions")
-    parser.add_argument("--episodes", type=int, default=1)
-    parser.add_argument("--timeout", type=int, help="env steps (default: the env's)")
+    parser.add_argument("--episodes", type=integer(1), default=1, help="(default: 1)")
+    parser.add_argument("--timeout", type=integer(1),
+                        help="env steps per episode (default: the agent's)")
     parser.add_argument("--plot", metavar="PNG", help="draw the first episode's trajectory")
     _common_run_args(parser)
 
     def handler(args: argparse.Namespace) -> int:
+        if args.plot:
+            _writable("--plot", args.plot)
         agent = _load_agent(args.agent)
         try:
             result = agent.run(args.formula, episodes=args.episodes, seed=args.seed,

@@ -160,6 +160,7 @@ def load(name_or_path: str, **overrides: Any) -> tuple[Checkpoint, AgentEnv]:
                       timeout=int(meta["episode_length"]),
                       primitives=config.get("env", {}).get("primitives"), **overrides)
     _check_fit(meta, setup.env, path)
+    _check_shapes(meta, ckpt.params, path)
     return ckpt, setup
 
 
@@ -167,6 +168,20 @@ def training_gamma(config: dict[str, Any]) -> float:
     """The discount a checkpoint was trained with (its learning algorithm's ``gamma``)."""
     algorithm = config.get("algorithm", "ppo")
     return float(config[algorithm]["gamma"])
+
+
+def _check_shapes(meta: dict[str, Any], params: dict[str, Any], path: Path) -> None:
+    """Every network's layer shapes must be the widths its metadata records."""
+    for net, widths in meta.get("networks", {}).items():
+        layers = params.get(net)
+        if layers is None:
+            raise CheckpointMismatchError(f"checkpoint {path}: network {net!r} is missing")
+        shapes = [tuple(layer["w"].shape) for layer in layers]
+        expected = list(zip(widths[:-1], widths[1:], strict=True))
+        if shapes != expected:
+            raise CheckpointMismatchError(
+                f"checkpoint {path}: network {net!r} has layers {shapes}, its metadata says "
+                f"{expected}")
 
 
 def _check_fit(meta: dict[str, Any], env: Any, path: Path) -> None:

@@ -20,9 +20,12 @@ back into the structure of a template.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import tempfile
+import zipfile
+import zlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -144,20 +147,55 @@ def unflatten(flat: Mapping[str, np.ndarray]) -> dict[str, Any]:
 
 
 def read_metadata(path: str | os.PathLike) -> dict[str, Any]:
-    """The metadata of a checkpoint without loading its arrays."""
+    """The metadata of a checkpoint without loading its arrays.
+
+    Raises:
+        FileNotFoundError: no such file.
+        CorruptCheckpointError: the file is not a readable checkpoint.
+    """
     npz_path = paths(path)[0]
     if not npz_path.exists():
         raise FileNotFoundError(f"no checkpoint at {npz_path}")
-    with np.load(npz_path, allow_pickle=False) as z:
-        return json.loads(str(z["__metadata__"])) if "__metadata__" in z.files else {}
+    with _reading(npz_path):
+        with np.load(npz_path, allow_pickle=False) as z:
+            return _metadata(z["__metadata__"]) if "__metadata__" in z.files else {}
+
+
+class CorruptCheckpointError(CheckpointMismatchError):
+    """A checkpoint file is truncated, empty or damaged (one-line message naming it)."""
+
+
+@contextlib.contextmanager
+def _reading(npz_path: Path):
+    """Turn the many ways a damaged ``.npz`` fails into one :class:`CorruptCheckpointError`."""
+    try:
+        yield
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError, zlib.error) as e:
+        if isinstance(e, FileNotFoundError | CheckpointMismatchError):
+            raise
+        reason = (f"{type(e).__name__}: {str(e).splitlines()[0]}" if str(e)
+                  else type(e).__name__)
+        if npz_path.exists() and not zipfile.is_zipfile(npz_path):
+            reason = "not a .npz (zip) archive"
+        raise CorruptCheckpointError(
+            f"checkpoint {npz_path} is damaged or truncated ({reason}); "
+            f"re-save or re-train it") from None
+
+
+def _metadata(text: Any) -> dict[str, Any]:
+    meta = json.loads(str(text))
+    if not isinstance(meta, dict):
+        raise ValueError("metadata is not a JSON object")
+    return meta
 
 
 def _read_npz(npz_path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     if not npz_path.exists():
         raise FileNotFoundError(f"no checkpoint at {npz_path}")
-    with np.load(npz_path, allow_pickle=False) as z:
-        arrays = {k: z[k] for k in z.files}
-    meta = json.loads(str(arrays.pop("__metadata__"))) if "__metadata__" in arrays else {}
+    with _reading(npz_path):
+        with np.load(npz_path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+        meta = _metadata(arrays.pop("__metadata__")) if "__metadata__" in arrays else {}
     return arrays, meta
 
 
