@@ -24,7 +24,10 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
+from envs_mjx import _quiet
 from envs_mjx.spec import EnvSpec
+
+_quiet.install()
 
 # name -> "module:Class"; each class takes `(config=None, **overrides)` and its module
 # defines `SPEC`.

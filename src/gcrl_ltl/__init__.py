@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import envs_mjx  # noqa: F401  (cheap: keeps MJX's import noise off stdout)
+
 __version__ = "0.1.0"
 
 __all__ = ["LTLAgent", "__version__"]

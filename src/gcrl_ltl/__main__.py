@@ -1,0 +1,7 @@
+"""``python -m gcrl_ltl ...`` is the ``gcrl-ltl`` command."""
+
+import sys
+
+from gcrl_ltl.cli import main
+
+sys.exit(main())
