@@ -14,6 +14,7 @@ of states (for pictures). Nothing here names an environment.
 from __future__ import annotations
 
 import importlib
+import importlib.resources
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -33,9 +34,10 @@ from gcrl_ltl.checkpoint import (
 )
 from gcrl_ltl.reach_avoid import Decision
 
-CHECKPOINT_DIR = Path(os.environ.get(
-    "GCRL_LTL_CHECKPOINTS", Path(__file__).resolve().parents[2] / "checkpoints"))
-"""Shipped checkpoints (``checkpoints/`` of the repository; env var ``GCRL_LTL_CHECKPOINTS``)."""
+CHECKPOINT_DIR = Path(os.environ.get("GCRL_LTL_CHECKPOINTS")
+                      or str(importlib.resources.files("gcrl_ltl.checkpoints")))
+"""Shipped checkpoints: the package data ``gcrl_ltl.checkpoints`` (``checkpoints/`` of the
+repository; env var ``GCRL_LTL_CHECKPOINTS`` to use another folder)."""
 
 
 @dataclass(frozen=True)
