@@ -20,6 +20,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from gcrl_ltl.goal_value_train import sample_goal_value_indices
+
 UNCENSORED = 1 << 30
 """``left`` of a step whose episode ended by termination: nothing after it is unobserved."""
 
@@ -156,3 +158,38 @@ def sample_rows(rng: jax.Array, buffer: ReplayBuffer, num: int) -> tuple[jax.Arr
     t = jax.random.randint(k_t, (num,), 0, buffer.data.action.shape[0])
     slot = jax.random.randint(k_e, (num,), 0, jnp.maximum(buffer.size, 1))
     return t.astype(jnp.int32), slot.astype(jnp.int32)
+
+
+class Indices(NamedTuple):
+    """Buffer rows ``(t, slot)`` of one epoch, ``[minibatches, m]`` each: policy tuples
+    ``pi_*`` with their relabelled goal, critic/Q rows ``v_*``, and Eq. 5 samples
+    ``gv_*`` (``s_t`` where ``g_t`` holds, ``s_j`` of the same episode)."""
+
+    pi_t: jax.Array
+    pi_slot: jax.Array
+    pi_goal: jax.Array
+    pi_valid: jax.Array
+    v_t: jax.Array
+    v_slot: jax.Array
+    gv_t: jax.Array
+    gv_slot: jax.Array
+    gv_j: jax.Array
+    gv_from: jax.Array
+    gv_valid: jax.Array
+
+
+def sample_indices(rng: jax.Array, buffer: ReplayBuffer, minibatches: int, size: int,
+                   gv_size: int, j0_fraction: float) -> Indices:
+    """Policy tuples uniform over rows with a relabelled goal (then over its goals), critic
+    rows uniform over the filled slots, Eq. 5 samples as ``sample_goal_value_indices``
+    with ``j`` mapped into the step's own episode."""
+    k_pi, k_v, k_gv = jax.random.split(rng, 3)
+    d = buffer.data
+    pi = sample_goal_value_indices(k_pi, d.reach_in > 0, minibatches * size)
+    v_t, v_slot = sample_rows(k_v, buffer, minibatches * size)
+    gv = sample_goal_value_indices(k_gv, d.labels, minibatches * gv_size, j0_fraction)
+    # j in [0, t] -> the same fraction of [seg_start, t]
+    seg = d.seg_start[gv.t, gv.n]
+    j = seg + (gv.j * (gv.t - seg + 1)) // (gv.t + 1)
+    parts = (pi.t, pi.n, pi.g_from, pi.valid, v_t, v_slot, gv.t, gv.n, j, gv.g_from, gv.valid)
+    return Indices(*(x.reshape(minibatches, -1) for x in parts))

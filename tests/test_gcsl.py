@@ -1,0 +1,250 @@
+"""GCSL (Alg. 2): relabelling, the goal graph, the replay buffer, and a small learning test."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.sparse.csgraph import floyd_warshall as scipy_floyd_warshall
+
+from gcrl_ltl.gcsl import GCSLConfig, make_gcsl_trainer
+from gcrl_ltl.gcsl_data import (
+    UNCENSORED,
+    Steps,
+    buffer_init,
+    buffer_insert,
+    hindsight_targets,
+    relabel,
+    sample_indices,
+    sample_rows,
+)
+from gcrl_ltl.goal_graph import floyd_warshall, graph_step, plan_episode
+from gcrl_ltl.values import goal_value_table, policy_log_probs_all_goals, q_all_goals
+
+A, B, C = 0, 1, 2
+
+
+def _labels(rows, p=3):
+    out = np.zeros((len(rows), p), bool)
+    for t, props in enumerate(rows):
+        out[t, list(props)] = True
+    return out
+
+
+def _hand_made_collection():
+    """Two envs, 6 steps, next-state labels over props (a, b, c).
+
+    env 0: one episode. env 1: terminates at step 2, is truncated at step 4, then a
+    third episode starts at step 5.
+    """
+    env0 = _labels([(), (A,), (), (B,), (A,), ()])
+    env1 = _labels([(C,), (), (A,), (C,), (B,), (A,)])
+    next_labels = np.stack([env0, env1], axis=1)  # [T, N, P]
+    term = np.zeros((6, 2), np.float32)
+    trunc = np.zeros((6, 2), np.float32)
+    term[2, 1] = 1.0
+    trunc[4, 1] = 1.0
+    return next_labels, term, trunc
+
+
+def test_relabelling_gives_the_first_later_occurrences_within_each_episode():
+    next_labels, term, trunc = _hand_made_collection()
+    rel = relabel(jnp.asarray(next_labels), jnp.asarray(term), jnp.asarray(trunc))
+    reach = np.asarray(rel.reach_in)
+    tuples = {(int(t), int(n), int(g), int(reach[t, n, g])) for t, n, g in np.argwhere(reach > 0)}
+    # (t, env, g, h): g holds at s_{t+h} and at no state between
+    expected = {
+        (0, 0, A, 2), (0, 0, B, 4), (1, 0, A, 1), (1, 0, B, 3), (2, 0, A, 3), (2, 0, B, 2),
+        (3, 0, A, 2), (3, 0, B, 1), (4, 0, A, 1),
+        # env 1, episode [0, 2] (terminated): c at s_1, a at s_3
+        (0, 1, C, 1), (0, 1, A, 3), (1, 1, A, 2), (2, 1, A, 1),
+        # episode [3, 4] (truncated): c, then b; the a at step 5 is another episode's
+        (3, 1, C, 1), (3, 1, B, 2), (4, 1, B, 1),
+        (5, 1, A, 1),
+    }
+    assert tuples == expected
+    np.testing.assert_array_equal(rel.seg_start, [[0, 0], [0, 0], [0, 0], [0, 3], [0, 3],
+                                                  [0, 5]])
+    left = np.asarray(rel.left)
+    np.testing.assert_array_equal(left[:, 0], [6, 5, 4, 3, 2, 1])
+    assert (left[:3, 1] >= UNCENSORED).all()  # terminated: its zeros are exact
+    np.testing.assert_array_equal(left[3:, 1], [2, 1, 1])
+
+    targets, mask = hindsight_targets(rel.reach_in, rel.left, gamma=0.5, censor_horizon=2)
+    targets, mask = np.asarray(targets), np.asarray(mask)
+    np.testing.assert_allclose(targets[0, 0], [0.5, 0.125, 0.0])  # gamma^(h - 1)
+    np.testing.assert_allclose(targets[3, 1], [0.0, 0.5, 1.0])
+    # zeros are kept where >= 2 steps follow or the episode terminated, dropped at the ends
+    np.testing.assert_array_equal(mask[:, 0, C], [True] * 5 + [False])
+    np.testing.assert_array_equal(mask[:, 1, C], [True, True, True, True, False, False])
+    assert mask[reach > 0].all()
+    _, all_zeros = hindsight_targets(rel.reach_in, rel.left, 0.5)
+    assert np.asarray(all_zeros).all()
+
+
+def test_minibatch_indices_respect_relabelled_goals_and_episode_bounds():
+    next_labels, term, trunc = _hand_made_collection()
+    rel = relabel(jnp.asarray(next_labels), jnp.asarray(term), jnp.asarray(trunc))
+    labels = np.concatenate([np.zeros((1, 2, 3), bool), next_labels[:-1]])  # L(s_t)
+    labels[3, 1] = labels[5, 1] = False  # first states after the resets: unknown
+    steps = Steps(jnp.zeros((6, 2, 1)), jnp.zeros((6, 2), jnp.int32), jnp.asarray(labels),
+                  rel.reach_in, rel.left, rel.seg_start)
+    buf = buffer_insert(buffer_init(4, 6, 1, 3), steps)
+    idx = jax.jit(sample_indices, static_argnums=(2, 3, 4, 5))(jax.random.key(0), buf, 4, 64,
+                                                              32, 0.5)
+    idx = jax.tree.map(lambda x: np.asarray(x).reshape(-1), idx)
+    assert idx.pi_valid.all() and set(idx.pi_slot) == {0, 1} and set(idx.v_slot) == {0, 1}
+    reach = np.asarray(rel.reach_in)
+    assert (reach[idx.pi_t, idx.pi_slot, idx.pi_goal] > 0).all()
+    assert labels[idx.gv_t, idx.gv_slot, idx.gv_from].all()
+    seg = np.asarray(rel.seg_start)[idx.gv_t, idx.gv_slot]
+    assert ((seg <= idx.gv_j) & (idx.gv_j <= idx.gv_t)).all()
+    assert (idx.gv_j == seg).mean() > 0.4  # j0_fraction: the episode's first state
+
+
+def test_floyd_warshall_matches_scipy_and_its_hops_follow_shortest_paths():
+    rng = np.random.default_rng(0)
+    cost = rng.uniform(0.1, 3.0, (7, 7))
+    cost[rng.uniform(size=(7, 7)) < 0.5] = np.inf
+    cost[:, 6] = cost[6, :] = np.inf  # an isolated node
+    dist, hop = map(np.asarray, floyd_warshall(jnp.asarray(cost, jnp.float32)))
+    ref = scipy_floyd_warshall(np.where(np.isfinite(cost), cost, 0.0))
+    np.testing.assert_allclose(dist, ref, rtol=1e-5)
+    for i in range(7):
+        for j in range(7):
+            if not np.isfinite(ref[i, j]):
+                assert hop[i, j] == -1
+                continue
+            node, total = i, 0.0
+            while node != j:  # walking the hops costs the shortest distance
+                total += cost[node, hop[node, j]]
+                node = hop[node, j]
+            np.testing.assert_allclose(total, ref[i, j], rtol=1e-5)
+    # batched over leading axes
+    batched = floyd_warshall(jnp.stack([jnp.asarray(cost, jnp.float32)] * 2))[0]
+    np.testing.assert_allclose(batched[1], dist)
+
+
+def test_graph_plan_goes_to_the_node_closest_to_the_goal_by_the_cheapest_path():
+    # table rows: start (critic V(s0, .)) then 𝒱(s0, g_i, .); columns: goals a, b, c
+    table = jnp.array([[0.2, 0.9, 0.1],
+                       [1.0, 0.3, 0.9],
+                       [0.9, 1.0, 0.5],
+                       [0.5, 0.5, 1.0]])
+    nodes = jnp.array([True, True, False])  # a and b reached in training, c not
+    plan_episode_, graph_step_ = jax.jit(plan_episode), jax.jit(graph_step)
+    plan = plan_episode_(table, nodes, jnp.asarray(C))
+    assert int(plan.target) == 1 + A  # 𝒱(a -> c) = 0.9 beats b (0.5) and the start (0.1)
+    # start -> a: direct -log 0.2 = 1.61; via b: -log 0.9 - log 0.9 = 0.21
+    assert int(plan.hop[0]) == 1 + B
+    np.testing.assert_allclose(plan.dist[0], -2 * np.log(0.9), rtol=1e-5)
+    last, at_target, hop_goal = graph_step_(plan, jnp.asarray(0), jnp.zeros(3, bool), nodes)
+    assert (int(last), bool(at_target), int(hop_goal)) == (0, False, B)
+    # c holds, but it is not a graph node: ignored; b holds: from b the next hop is a
+    last, at_target, hop_goal = graph_step_(plan, last, jnp.array([False, True, True]), nodes)
+    assert (int(last), bool(at_target), int(hop_goal)) == (1 + B, False, A)
+    last, at_target, _ = graph_step_(plan, last, jnp.array([True, False, False]), nodes)
+    assert (int(last), bool(at_target)) == (1 + A, True)
+    # a goal already in the graph is its own g'
+    assert int(plan_episode_(table, nodes, jnp.asarray(B)).target) == 1 + B
+
+
+def _trajectories(*values, t=2, p=2):
+    """One trajectory per value, every field filled with it: Steps [t, len(values), ...]."""
+    v = jnp.asarray(values, jnp.int32)
+    full = lambda *shape: jnp.broadcast_to(v.reshape(1, -1, *[1] * len(shape)),  # noqa: E731
+                                           (t, len(values), *shape))
+    return Steps(full(1).astype(jnp.float32), full(), jnp.zeros((t, len(values), p), bool),
+                 full(p), full(), full())
+
+
+def test_replay_buffer_ring_wraps_and_samples_only_filled_slots():
+    insert, sample = jax.jit(buffer_insert), jax.jit(sample_rows, static_argnums=2)
+    buf = buffer_init(capacity=3, horizon=2, base_size=1, num_props=2)
+    buf = insert(buf, _trajectories(1, 2))
+    assert (int(buf.ptr), int(buf.size)) == (2, 2)
+    t, slot = sample(jax.random.key(0), buf, 1000)
+    assert set(np.asarray(slot)) == {0, 1} and set(np.asarray(t)) == {0, 1}
+    buf = insert(buf, _trajectories(3, 4))
+    assert (int(buf.ptr), int(buf.size)) == (1, 3)
+    # slots 0, 1 got trajectories 1, 2; then 3 went to slot 2 and 4 wrapped onto slot 0
+    np.testing.assert_array_equal(buf.data.action[0], [4, 2, 3])
+    np.testing.assert_array_equal(buf.data.base_obs[1, :, 0], [4.0, 2.0, 3.0])
+    np.testing.assert_array_equal(buf.data.reach_in[0, :, 1], [4, 2, 3])
+    assert set(np.asarray(sample(jax.random.key(1), buf, 1000)[1])) == {0, 1, 2}
+    with pytest.raises(ValueError, match="cannot insert"):
+        buffer_insert(buf, _trajectories(5, 6, 7, 8))
+
+
+# ----------------------------------------------------------------------------- learning
+
+HORIZON = 10
+HIDDEN = (64, 64)
+
+
+@pytest.fixture(scope="module")
+def letters_run():
+    """GCSL with the goal graph on a 5x5 LetterWorld with 4 letters, 10-step episodes."""
+    import envs_mjx
+    from gcrl_ltl.goals import GoalEnv
+
+    base = envs_mjx.make("letters", grid_size=5, num_letters=4, copies=1, agent_centric=True,
+                         pool_size=256)
+    env = GoalEnv(base, HORIZON, on_reach="resample")
+    cfg = GCSLConfig(num_envs=64, horizon=HORIZON, total_steps=64 * HORIZON * 100,
+                     buffer_size=64 * HORIZON * 10, epochs=2, minibatch_size=128, lr=2e-3,
+                     gamma=0.9, policy_hidden=HIDDEN, value_hidden=HIDDEN, q_hidden=HIDDEN,
+                     goal_value_hidden=HIDDEN)
+    trainer = make_gcsl_trainer(env, cfg)
+    ts = trainer.init(jax.random.key(0))
+    history = []
+    for _ in range(cfg.num_updates):
+        ts, m = trainer.update(ts)
+        history.append(jax.device_get(m))
+    return env, trainer, ts, history
+
+
+def test_gcsl_learns_to_reach_goals_far_better_than_the_random_policy(letters_run):
+    _, _, _, hist = letters_run
+    # the first collection runs the initial, near-uniform policy: a random walk
+    random_rate = float(hist[0].success_rate)
+    final_rate = np.mean([float(m.success_rate) for m in hist[-5:]])
+    assert random_rate < 0.45
+    assert final_rate > 0.8 and final_rate > random_rate + 0.4
+    assert float(hist[-1].loss.policy_nll) < float(hist[0].loss.policy_nll) - 0.3
+    assert int(hist[-1].graph_size) == 4
+    # the graph is travelled and its targets g' are reached
+    assert float(hist[-1].graph_fraction) > 0.05
+    assert np.mean([float(m.target_rate) for m in hist[-5:]]) > 0.7
+    for m in hist:
+        assert all(np.isfinite(np.asarray(x)).all() for x in jax.tree.leaves(m))
+
+
+def test_buffer_rows_are_relabelled_from_the_collected_labels(letters_run):
+    _, _, ts, _ = letters_run
+    d = jax.device_get(ts.buffer.data)
+    assert int(ts.buffer.size) == ts.buffer.capacity
+    # no episode ends before the horizon (resample mode), so L(s_{t+1}) is the next row's
+    np.testing.assert_array_equal(d.reach_in[:-1] == 1, d.labels[1:])
+    later = d.reach_in[:-1] > 1
+    np.testing.assert_array_equal(d.reach_in[:-1][later], d.reach_in[1:][later] + 1)
+    assert (d.seg_start == 0).all()
+
+
+def test_params_have_the_layout_the_ltl_agent_reads(letters_run):
+    env, trainer, ts, _ = letters_run
+    assert set(ts.params) == {"policy", "value", "q", "goal_value"}
+    gv = env.goal_vectors
+
+    @jax.jit
+    def read(params, base):
+        obs = env.goal_observation(base, jnp.array([2]))
+        return (goal_value_table(params["value"], params["goal_value"], base, gv),
+                q_all_goals(params["q"], base, gv),
+                policy_log_probs_all_goals(params["policy"], base, gv),
+                jax.nn.log_softmax(trainer.nets.policy.apply(params["policy"], obs)))
+
+    table, q, logp, logp_2 = read(ts.params, ts.buffer.data.base_obs[0, :1])
+    assert table.shape == (1, 5, 4) and bool(jnp.isfinite(table).all())
+    assert q.shape == (1, 4, 4)
+    np.testing.assert_allclose(jnp.exp(logp).sum(-1), 1.0, rtol=1e-5)
+    np.testing.assert_allclose(logp_2, logp[:, 2], rtol=1e-4, atol=1e-5)
