@@ -23,9 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-from planner import ltl_ast, ltl_implication, ltl_simplify
-from planner import translate as translate_module
-from planner.translate import translate
+from planner.automata import translate
+from planner.automata import translation as translate_module
+from planner.formulas import ast as ltl_ast
+from planner.formulas import implication as ltl_implication
+from planner.formulas import simplifier as ltl_simplify
 
 DEFAULT_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "planner"
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from hypothesis import strategies as st
 
-from planner import ltl
+from planner import formulas as ltl
 
 PROPS = ("a", "b", "c")
 

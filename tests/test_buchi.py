@@ -9,19 +9,19 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner.buchi import (
+from planner.automata import (
     Buchi,
     Edge,
     accepting_lasso,
     accepts,
     from_hoa,
     is_empty,
-    strongly_connected_components,
     to_dot,
     to_hoa,
+    translate,
     trim,
 )
-from planner.translate import translate
+from planner.automata.scc import strongly_connected_components
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "planner"
 T = (0, 0)  # the true cube

@@ -4,17 +4,17 @@ import numpy as np
 import pytest
 
 from gcrl_ltl.tasks import sample_tasks
-from planner import conjunctions
-from planner.conjunctions import (
+from planner.formulas.semantics import holds
+from planner.planning import conjunctions
+from planner.planning.conjunctions import (
     ConjunctionMonitor,
     ConjunctionPlanner,
     is_large_conjunction,
     monitor_for,
     planner_for,
 )
-from planner.ltl_semantics import holds
-from planner.monitor import Monitor
-from planner.search import NoExecutablePlanError, Planner, UnsatisfiableError
+from planner.planning.monitor import Monitor
+from planner.planning.search import NoExecutablePlanError, Planner, UnsatisfiableError
 
 PROPS = tuple("abcdefghijkl")
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner.buchi import Buchi, Edge
-from planner.graph import build_graph, weights
-from planner.search import best_lasso
-from planner.translate import translate
+from planner.automata import translate
+from planner.automata.buchi import Buchi, Edge
+from planner.planning.graph import build_graph, weights
+from planner.planning.search import best_lasso
 
 ANT_FORMULA = (
     "F((room_0_2 | room_2_0) & F(room_2_2 & F((room_2_1 | room_3_2) & F(room_3_1 & "

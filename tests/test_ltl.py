@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from ltl_strategies import formulas, lassos
 
-from planner.ltl import (
+from planner.formulas import (
     FALSE,
     TRUE,
     And,

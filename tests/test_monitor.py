@@ -7,9 +7,9 @@ import itertools
 import numpy as np
 import pytest
 
-from planner.ltl import holds
-from planner.monitor import SATISFIED, UNDECIDED, VIOLATED, Monitor
-from planner.search import UnknownPropositionError
+from planner.formulas import holds
+from planner.planning.monitor import SATISFIED, UNDECIDED, VIOLATED, Monitor
+from planner.planning.search import UnknownPropositionError
 
 PROPS = ("a", "b")
 LETTERS = [frozenset(s) for s in ([], ["a"], ["b"], ["a", "b"])]

@@ -23,8 +23,8 @@ from planner import (
     random_lasso,
     weights,
 )
-from planner.buchi import Buchi, Edge
-from planner.ltl import LTLSyntaxError, holds
+from planner.automata.buchi import Buchi, Edge
+from planner.formulas import LTLSyntaxError, holds
 
 
 def names(props, mask):

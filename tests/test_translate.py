@@ -13,11 +13,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from ltl_strategies import PROPS, formulas, lassos, mask
 
-from planner.buchi import accepts, is_empty
-from planner.cube import TRUE_CUBE, conj, cube_to_string, implies, simplify_cubes
-from planner.ltl import Formula, Not, atomic_propositions, holds, parse
-from planner.simulation import MAX_PROPS, Letters, direct_simulation
-from planner.translate import translate
+from planner.automata import translate
+from planner.automata.buchi import accepts, is_empty
+from planner.automata.cube import TRUE_CUBE, conj, cube_to_string, implies, simplify_cubes
+from planner.automata.simulation import MAX_PROPS, Letters, direct_simulation
+from planner.formulas import Formula, Not, atomic_propositions, holds, parse
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "planner"
 
@@ -131,8 +131,9 @@ def test_automaton_uses_only_its_props() -> None:
 def test_planner_imports_without_jax() -> None:
     code = (
         "import sys; sys.modules['jax'] = None\n"
-        "import planner.ltl, planner.translate, planner.buchi, planner.hoa\n"
-        "print(planner.translate.translate('GF a').n_states)"
+        "import planner.formulas, planner.automata, planner.planning, planner.errors\n"
+        "import planner.ltl, planner.buchi, planner.search, planner.monitor\n"
+        "print(planner.translate('GF a').n_states)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "2"

@@ -66,8 +66,7 @@ def _props(text: str | None) -> tuple[str, ...] | None:
 
 def planner_errors() -> tuple[type[Exception], ...]:
     """The planner's user errors (bad syntax, unknown proposition, unsatisfiable, ...)."""
-    from planner.ltl import LTLSyntaxError
-    from planner.search import PlanningError
+    from planner.errors import LTLSyntaxError, PlanningError
 
     return (LTLSyntaxError, PlanningError)
 
@@ -89,10 +88,9 @@ def configure_translate(parser: argparse.ArgumentParser) -> Handler:
 
 def run_translate(args: argparse.Namespace) -> int:
     """Print the automaton of ``args.formula``."""
-    from planner.buchi import to_dot, to_hoa
-    from planner.cube import cube_to_string
-    from planner.ltl import parse, to_string
-    from planner.translate import translate
+    from planner.automata import to_dot, to_hoa, translate
+    from planner.automata.cube import cube_to_string
+    from planner.formulas import parse, to_string
 
     try:
         f = parse(args.formula)
@@ -127,7 +125,7 @@ def configure_plan(parser: argparse.ArgumentParser) -> Handler:
 
 def run_plan(args: argparse.Namespace) -> int:
     """Print the least-cost lasso of ``args.formula`` under uniform values."""
-    from planner.conjunctions import planner_for
+    from planner.planning import planner_for
 
     try:
         p = planner_for(args.formula, _props(args.props), exclusive=args.exclusive,

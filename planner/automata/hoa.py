@@ -1,4 +1,4 @@
-"""HOA (Hanoi Omega-Automata format, v1) export and import; DOT export.
+"""HOA (Hanoi Omega-Automata format, v1) export and import.
 
 :func:`to_hoa` writes a state-based Büchi automaton with one line per pair of
 states, its guard a disjunction of cubes (``[0&!1 | 2] 3``). :func:`from_hoa`
@@ -14,12 +14,10 @@ from __future__ import annotations
 
 import re
 from collections import defaultdict
-from typing import TYPE_CHECKING
 
-from planner.cube import TRUE_CUBE, Cube, conj, cube_to_string, simplify_cubes
-
-if TYPE_CHECKING:
-    from planner.buchi import Buchi
+from planner.automata.buchi import Buchi, Edge
+from planner.automata.cube import TRUE_CUBE, Cube, conj, simplify_cubes
+from planner.errors import HOAError
 
 
 def _label(cube: Cube) -> str:
@@ -33,7 +31,7 @@ def _label(cube: Cube) -> str:
     return "&".join(literals) if literals else "t"
 
 
-def _guards(b: Buchi) -> dict[int, dict[int, list[Cube]]]:
+def guards(b: Buchi) -> dict[int, dict[int, list[Cube]]]:
     out: dict[int, dict[int, list[Cube]]] = defaultdict(lambda: defaultdict(list))
     for e in b.edges:
         out[e.src][e.dst].append((e.pos, e.neg))
@@ -49,42 +47,27 @@ def to_hoa(b: Buchi, name: str | None = None) -> str:
     """
     lines = ["HOA: v1"]
     if name is not None:
-        lines.append("name: " + _quote(name))
+        lines.append("name: " + quote(name))
     lines += [
         f"States: {b.n_states}",
         f"Start: {b.init}",
-        " ".join([f"AP: {len(b.props)}"] + [_quote(p) for p in b.props]),
+        " ".join([f"AP: {len(b.props)}"] + [quote(p) for p in b.props]),
         "acc-name: Buchi",
         "Acceptance: 1 Inf(0)",
         "properties: trans-labels explicit-labels state-acc",
         "--BODY--",
     ]
-    guards = _guards(b)
+    by_pair = guards(b)
     for q in range(b.n_states):
         lines.append(f"State: {q}" + (" {0}" if q in b.accepting else ""))
-        for dst, cubes in sorted(guards[q].items()):
+        for dst, cubes in sorted(by_pair[q].items()):
             lines.append(f"[{' | '.join(_label(c) for c in cubes)}] {dst}")
     lines.append("--END--")
     return "\n".join(lines) + "\n"
 
 
-def to_dot(b: Buchi) -> str:
-    """The automaton in Graphviz DOT: accepting states doubly circled, one
-    arrow per pair of states labelled with its guard."""
-    lines = ["digraph buchi {", "  rankdir=LR;", '  init [shape=point, label=""];']
-    for q in range(b.n_states):
-        shape = "doublecircle" if q in b.accepting else "circle"
-        lines.append(f"  {q} [shape={shape}];")
-    lines.append(f"  init -> {b.init};")
-    for q, targets in sorted(_guards(b).items()):
-        for dst, cubes in sorted(targets.items()):
-            label = " | ".join(cube_to_string(c, b.props) for c in cubes)
-            lines.append(f"  {q} -> {dst} [label={_quote(label)}];")
-    lines.append("}")
-    return "\n".join(lines) + "\n"
-
-
-def _quote(text: str) -> str:
+def quote(text: str) -> str:
+    """``text`` in double quotes, with ``\\`` and ``"`` escaped."""
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
@@ -100,7 +83,7 @@ def _tokens(text: str) -> list[str]:
     while i < len(text):
         m = _TOKEN.match(text, i)
         if m is None:
-            raise ValueError(f"HOA: unexpected character {text[i]!r} at offset {i}")
+            raise HOAError(f"HOA: unexpected character {text[i]!r} at offset {i}")
         if m.lastgroup is not None:
             out.append(m.group())
         i = m.end()
@@ -118,14 +101,14 @@ class _Reader:
     def take(self) -> str:
         tok = self.peek()
         if tok is None:
-            raise ValueError("HOA: unexpected end of input")
+            raise HOAError("HOA: unexpected end of input")
         self.pos += 1
         return tok
 
     def integer(self) -> int:
         tok = self.take()
         if not tok.isdigit():
-            raise ValueError(f"HOA: expected a number, found {tok!r}")
+            raise HOAError(f"HOA: expected a number, found {tok!r}")
         return int(tok)
 
     def until_header(self) -> list[str]:
@@ -141,7 +124,7 @@ class _Reader:
         """A bracketed Boolean label as a list of cubes (after ``[``)."""
         cubes = self._disjunction(n_ap, False)
         if self.take() != "]":
-            raise ValueError("HOA: expected ']' after a label")
+            raise HOAError("HOA: expected ']' after a label")
         return cubes
 
     def _disjunction(self, n_ap: int, negated: bool) -> list[Cube]:
@@ -165,7 +148,7 @@ class _Reader:
         if tok == "(":
             cubes = self._disjunction(n_ap, negated)
             if self.take() != ")":
-                raise ValueError("HOA: expected ')' in a label")
+                raise HOAError("HOA: expected ')' in a label")
             return cubes
         if tok in ("t", "f"):
             return [TRUE_CUBE] if (tok == "t") != negated else []
@@ -173,8 +156,8 @@ class _Reader:
             bit = 1 << int(tok)
             return [(0, bit) if negated else (bit, 0)]
         if tok.startswith("@"):
-            raise ValueError("HOA: aliases are not supported")
-        raise ValueError(f"HOA: bad label atom {tok!r}")
+            raise HOAError("HOA: aliases are not supported")
+        raise HOAError(f"HOA: bad label atom {tok!r}")
 
 
 def _combine(parts: list[list[Cube]], and_: bool) -> list[Cube]:
@@ -193,11 +176,9 @@ def from_hoa(text: str) -> Buchi:
     Raises:
         ValueError: on malformed input or an unsupported feature.
     """
-    from planner.buchi import Buchi, Edge
-
     r = _Reader(text)
     if r.take() != "HOA:" or r.take() != "v1":
-        raise ValueError("HOA: the input must start with 'HOA: v1'")
+        raise HOAError("HOA: the input must start with 'HOA: v1'")
     n_states, starts, props, all_accepting = None, [], None, False
     while (tok := r.take()) != "--BODY--":
         args = r.until_header()
@@ -205,30 +186,30 @@ def from_hoa(text: str) -> Buchi:
             n_states = _number(args, tok)
         elif tok == "Start:":
             if len(args) > 1:
-                raise ValueError("HOA: conjunctive initial states are not supported")
+                raise HOAError("HOA: conjunctive initial states are not supported")
             starts.append(_number(args, tok))
         elif tok == "AP:":
             props = tuple(_unquote(a) for a in args[1:])
             if len(props) != _number(args[:1], tok):
-                raise ValueError("HOA: the AP count does not match the names")
+                raise HOAError("HOA: the AP count does not match the names")
         elif tok == "Acceptance:":
             if args == ["0", "t"]:
                 all_accepting = True
             elif args != ["1", "Inf", "(", "0", ")"]:
-                raise ValueError(f"HOA: unsupported acceptance {' '.join(args)!r}")
+                raise HOAError(f"HOA: unsupported acceptance {' '.join(args)!r}")
         elif tok == "Alias:":
-            raise ValueError("HOA: aliases are not supported")
+            raise HOAError("HOA: aliases are not supported")
     if len(starts) != 1:
-        raise ValueError("HOA: exactly one initial state is supported")
+        raise HOAError("HOA: exactly one initial state is supported")
     props = props or ()
     accepting: set[int] = set()
     edges: list[Edge] = []
     seen_states: set[int] = set()
     while (tok := r.take()) != "--END--":
         if tok != "State:":
-            raise ValueError(f"HOA: expected 'State:', found {tok!r}")
+            raise HOAError(f"HOA: expected 'State:', found {tok!r}")
         if r.peek() == "[":
-            raise ValueError("HOA: state labels are not supported")
+            raise HOAError("HOA: state labels are not supported")
         q = r.integer()
         seen_states.add(q)
         if (r.peek() or "").startswith('"'):  # the optional state name
@@ -243,26 +224,26 @@ def from_hoa(text: str) -> Buchi:
             accepting.add(q)
         while r.peek() not in ("State:", "--END--"):
             if r.take() != "[":
-                raise ValueError("HOA: implicit labels are not supported")
+                raise HOAError("HOA: implicit labels are not supported")
             cubes = r.label(len(props))
             dst = r.integer()
             if r.peek() == "{":
-                raise ValueError("HOA: transition-based acceptance is not supported")
+                raise HOAError("HOA: transition-based acceptance is not supported")
             edges += [Edge(q, dst, pos, neg) for pos, neg in cubes]
     if n_states is None:
         n_states = max(seen_states | {e.dst for e in edges}, default=0) + 1
     if any(not 0 <= s < n_states for s in starts + [e.dst for e in edges] + sorted(seen_states)):
-        raise ValueError("HOA: a state number is out of range")
+        raise HOAError("HOA: a state number is out of range")
     return Buchi(props, n_states, starts[0], frozenset(accepting), tuple(sorted(set(edges))))
 
 
 def _number(args: list[str], header: str) -> int:
     if len(args) != 1 or not args[0].isdigit():
-        raise ValueError(f"HOA: {header} expects one number, found {' '.join(args)!r}")
+        raise HOAError(f"HOA: {header} expects one number, found {' '.join(args)!r}")
     return int(args[0])
 
 
 def _unquote(token: str) -> str:
     if not (token.startswith('"') and token.endswith('"')):
-        raise ValueError(f"HOA: expected a quoted string, found {token!r}")
+        raise HOAError(f"HOA: expected a quoted string, found {token!r}")
     return re.sub(r"\\(.)", r"\1", token[1:-1])

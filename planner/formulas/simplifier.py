@@ -25,7 +25,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from functools import lru_cache
 
-from planner.ltl_ast import (
+from planner.formulas.ast import (
     FALSE,
     TRUE,
     And,
@@ -44,7 +44,7 @@ from planner.ltl_ast import (
     negate,
     nnf,
 )
-from planner.ltl_implication import implies, is_eventual, is_suspendable, is_universal
+from planner.formulas.implication import implies, is_eventual, is_suspendable, is_universal
 
 _CACHE = 1 << 16
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Collection, Sequence
 
-from planner.ltl_ast import (
+from planner.formulas.ast import (
     And,
     Equiv,
     FalseF,
@@ -30,7 +30,7 @@ from planner.ltl_ast import (
     WeakUntil,
     Xor,
 )
-from planner.ltl_parse import parse
+from planner.formulas.parser import parse
 
 Letter = Collection[str]
 

@@ -11,29 +11,28 @@ Acceptance is state-based: a run is accepting iff it visits a state of
 
 Besides the data structure, the module offers emptiness checking
 (:func:`is_empty`, :func:`accepting_lasso`), membership of lasso words
-(:func:`accepts`), :func:`trim`, and, from :mod:`planner.hoa`, HOA import and
-export and DOT export.
+(:func:`accepts`), :func:`trim` and :func:`with_props`. HOA input and output
+are in :mod:`planner.automata.hoa`, DOT output in :mod:`planner.automata.dot`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from planner.hoa import from_hoa, to_dot, to_hoa
+from planner.automata.scc import predecessors, reachable, strongly_connected_components
+from planner.errors import PropositionError
 
 __all__ = [
     "Buchi",
     "Edge",
     "accepting_lasso",
     "accepts",
-    "from_hoa",
     "is_empty",
     "live_states",
     "strongly_connected_components",
-    "to_dot",
-    "to_hoa",
     "trim",
+    "with_props",
 ]
 
 
@@ -78,79 +77,12 @@ class Buchi:
         return frozenset(e.dst for e in self.edges if e.src in states and e.enabled(letter))
 
 
-def strongly_connected_components(n: int, succ: Sequence[Sequence[int]]) -> list[int]:
-    """Tarjan's algorithm, iterative.
-
-    Args:
-        n: number of nodes ``0 .. n-1``.
-        succ: ``succ[v]`` lists the successors of ``v``.
-
-    Returns:
-        ``comp[v]``, the index of the component of ``v``; components are
-        numbered in reverse topological order (a component's successors have
-        smaller indices).
-    """
-    index = [-1] * n
-    low = [0] * n
-    comp = [-1] * n
-    on_stack = [False] * n
-    stack: list[int] = []
-    counter = n_comp = 0
-    for root in range(n):
-        if index[root] >= 0:
-            continue
-        work = [(root, 0)]
-        index[root] = low[root] = counter
-        counter += 1
-        stack.append(root)
-        on_stack[root] = True
-        while work:
-            v, i = work[-1]
-            if i < len(succ[v]):
-                work[-1] = (v, i + 1)
-                w = succ[v][i]
-                if index[w] < 0:
-                    index[w] = low[w] = counter
-                    counter += 1
-                    stack.append(w)
-                    on_stack[w] = True
-                    work.append((w, 0))
-                elif on_stack[w]:
-                    low[v] = min(low[v], index[w])
-                continue
-            work.pop()
-            if work:
-                u = work[-1][0]
-                low[u] = min(low[u], low[v])
-            if low[v] == index[v]:
-                while True:
-                    w = stack.pop()
-                    on_stack[w] = False
-                    comp[w] = n_comp
-                    if w == v:
-                        break
-                n_comp += 1
-    return comp
-
-
 def _successors(b: Buchi) -> list[list[int]]:
     succ: list[list[int]] = [[] for _ in range(b.n_states)]
     for e in b.edges:
         if not succ[e.src] or succ[e.src][-1] != e.dst:
             succ[e.src].append(e.dst)
     return succ
-
-
-def _reachable(succ: Sequence[Sequence[int]], sources: Iterable[int]) -> list[int]:
-    """Nodes reachable from ``sources``, in breadth-first order."""
-    order = list(dict.fromkeys(sources))
-    seen = set(order)
-    for v in order:
-        for w in succ[v]:
-            if w not in seen:
-                seen.add(w)
-                order.append(w)
-    return order
 
 
 def _cyclic(n: int, succ: Sequence[Sequence[int]]) -> list[bool]:
@@ -166,11 +98,7 @@ def live_states(b: Buchi) -> frozenset[int]:
     """States from which an accepting cycle can be reached (reachable or not)."""
     succ = _successors(b)
     cyclic = _cyclic(b.n_states, succ)
-    pred: list[list[int]] = [[] for _ in range(b.n_states)]
-    for v, ws in enumerate(succ):
-        for w in ws:
-            pred[w].append(v)
-    return frozenset(_reachable(pred, (q for q in sorted(b.accepting) if cyclic[q])))
+    return frozenset(reachable(predecessors(succ), (q for q in sorted(b.accepting) if cyclic[q])))
 
 
 def is_empty(b: Buchi) -> bool:
@@ -249,7 +177,7 @@ def accepts(b: Buchi, prefix_letters: Sequence[int], cycle_letters: Sequence[int
         j = i + 1 if i + 1 < n else loop
         for q in range(k):
             succ[i * k + q] = sorted({j * k + e.dst for e in out[q] if e.enabled(letter)})
-    reach = _reachable(succ, [b.init])
+    reach = reachable(succ, [b.init])
     cyclic = _cyclic(n * k, succ)
     return any(v % k in b.accepting and cyclic[v] for v in reach)
 
@@ -265,7 +193,7 @@ def trim(b: Buchi) -> Buchi:
     if b.init not in live:
         return Buchi(b.props, 1, 0, frozenset(), ())
     succ = [[w for w in ws if w in live] for ws in _successors(b)]
-    order = _reachable(succ, [b.init])
+    order = reachable(succ, [b.init])
     number = {q: i for i, q in enumerate(order)}
     edges = sorted(
         Edge(number[e.src], number[e.dst], e.pos, e.neg)
@@ -274,3 +202,28 @@ def trim(b: Buchi) -> Buchi:
     )
     accepting = frozenset(number[q] for q in b.accepting if q in number)
     return Buchi(b.props, len(order), 0, accepting, tuple(edges))
+
+
+def with_props(b: Buchi, props: Sequence[str]) -> Buchi:
+    """``b`` over the proposition order ``props``, which must contain every
+    proposition of ``b`` (and may add more, that no guard mentions).
+
+    Raises:
+        PropositionError: ``props`` repeats a name or lacks one of ``b.props``.
+    """
+    props = tuple(props)
+    if props == b.props:
+        return b
+    if len(set(props)) != len(props):
+        raise PropositionError(f"repeated propositions in {props}")
+    missing = [p for p in b.props if p not in props]
+    if missing:
+        raise PropositionError(
+            f"propositions of the automaton missing from props: {', '.join(missing)}")
+    bit = [1 << props.index(p) for p in b.props]
+
+    def mask(m: int) -> int:
+        return sum(bit[i] for i in range(len(bit)) if m >> i & 1)
+
+    edges = tuple(sorted(Edge(e.src, e.dst, mask(e.pos), mask(e.neg)) for e in b.edges))
+    return Buchi(props, b.n_states, b.init, b.accepting, edges)

@@ -16,7 +16,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from planner.ltl_ast import (
+from planner.errors import LTLSyntaxError
+from planner.formulas.ast import (
     FALSE,
     TRUE,
     And,
@@ -38,20 +39,10 @@ from planner.ltl_ast import (
     Xor,
 )
 
+__all__ = ["LTLSyntaxError", "parse", "tokenize"]
+
 #: Deepest nesting of parentheses accepted (keeps recursion bounded).
 MAX_DEPTH = 200
-
-
-class LTLSyntaxError(ValueError):
-    """A formula that cannot be parsed.
-
-    Attributes:
-        column: 1-based column of the offending token in the input text.
-    """
-
-    def __init__(self, column: int, message: str) -> None:
-        super().__init__(f"column {column}: {message}")
-        self.column = column
 
 
 class _Token(NamedTuple):

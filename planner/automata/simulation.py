@@ -18,8 +18,8 @@ from __future__ import annotations
 from collections import defaultdict
 from functools import lru_cache
 
-from planner.buchi import Buchi, Edge, trim
-from planner.cube import Cube, simplify_cubes
+from planner.automata.buchi import Buchi, Edge, trim
+from planner.automata.cube import Cube, simplify_cubes
 
 #: Largest number of propositions for which guards are handled as letter sets.
 MAX_PROPS = 12

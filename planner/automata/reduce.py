@@ -4,9 +4,9 @@
   bisimilar: same acceptance, and for every (class of destination, marks) the
   same guard. This is the state merging of Gastin & Oddoux, iterated to a
   fixpoint (partition refinement).
-* :func:`reduce_buchi` also trims the automaton (see :func:`planner.buchi.trim`)
+* :func:`reduce_buchi` also trims the automaton (see :func:`planner.automata.buchi.trim`)
   and merges the cubes between each pair of states; up to
-  :data:`planner.simulation.MAX_PROPS` propositions it uses the stronger
+  :data:`planner.automata.simulation.MAX_PROPS` propositions it uses the stronger
   direct simulation instead of bisimulation.
 """
 
@@ -15,10 +15,10 @@ from __future__ import annotations
 from collections import defaultdict
 from collections.abc import Sequence
 
-from planner.buchi import Buchi, Edge, trim
-from planner.cube import Cube, simplify_cubes
-from planner.gba import TGBA
-from planner.simulation import MAX_PROPS, reduce_by_simulation
+from planner.automata.buchi import Buchi, Edge, trim
+from planner.automata.cube import Cube, simplify_cubes
+from planner.automata.simulation import MAX_PROPS, reduce_by_simulation
+from planner.automata.tgba import TGBA
 
 _Out = Sequence[Sequence[tuple[int, Cube, int]]]  # per state: (destination, cube, label)
 

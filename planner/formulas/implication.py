@@ -12,7 +12,7 @@ from __future__ import annotations
 from functools import lru_cache
 from itertools import product
 
-from planner.ltl_ast import (
+from planner.formulas.ast import (
     And,
     Binary,
     FalseF,

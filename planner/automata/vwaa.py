@@ -21,8 +21,8 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import TypeVar
 
-from planner.cube import TRUE_CUBE, Cube, conj, simplify_cubes
-from planner.ltl_ast import (
+from planner.automata.cube import TRUE_CUBE, Cube, conj, simplify_cubes
+from planner.formulas.ast import (
     And,
     FalseF,
     Finally,

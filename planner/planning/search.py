@@ -33,11 +33,31 @@ from functools import lru_cache
 
 import numpy as np
 
-from planner.buchi import Buchi, is_empty, strongly_connected_components
-from planner.cube import cube_to_string
-from planner.graph import GBGraph, Values, build_graph, weights
-from planner.ltl import Formula, atomic_propositions, parse, to_string
-from planner.translate import translate
+from planner.automata.buchi import Buchi, is_empty, strongly_connected_components
+from planner.automata.cube import cube_to_string
+from planner.automata.translation import translate
+from planner.errors import (
+    NoExecutablePlanError,
+    PlanningError,
+    UnknownPropositionError,
+    UnsatisfiableError,
+)
+from planner.formulas import Formula, atomic_propositions, parse, to_string
+from planner.planning.graph import GBGraph, Values, build_graph, weights
+
+__all__ = [
+    "NoExecutablePlanError",
+    "Plan",
+    "PlanStep",
+    "Planner",
+    "PlanningError",
+    "UnknownPropositionError",
+    "UnsatisfiableError",
+    "best_lasso",
+    "checked_props",
+    "plan",
+    "random_lasso",
+]
 
 MAX_RANDOM_PATHS = 10_000
 
@@ -308,22 +328,6 @@ def random_lasso(graph: GBGraph, edge_w: np.ndarray, hold_w: np.ndarray, omega: 
     return _lasso_plan(graph, a, prefix, cycle, cost)
 
 
-class PlanningError(ValueError):
-    """A formula for which no plan can be made."""
-
-
-class UnknownPropositionError(PlanningError):
-    """The formula names a proposition that is not among the known ones."""
-
-
-class UnsatisfiableError(PlanningError):
-    """The formula has an empty language: no behaviour satisfies it."""
-
-
-class NoExecutablePlanError(PlanningError):
-    """The formula is satisfiable, but no accepting lasso can be executed."""
-
-
 def checked_props(f: Formula, props: Sequence[str] | None) -> tuple[str, ...]:
     """``props`` as a tuple (default: the formula's propositions, sorted).
 
@@ -388,7 +392,7 @@ class Planner:
         self.omega = float(omega)
 
     def weights(self, values: Values | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Edge and hold weights ``([E], [N])``, see :func:`planner.graph.weights`."""
+        """Edge and hold weights ``([E], [N])``, see :func:`planner.planning.graph.weights`."""
         return weights(self.graph, values)
 
     def plan(self, values: Values | None = None, *, random_path: bool = False,

@@ -30,7 +30,7 @@ conjunct's finite success, accepting visits the least over the conjuncts.
 
 :func:`planner_for` and :func:`monitor_for` pick this path when the product of
 the conjuncts' automata exceeds :data:`PRODUCT_LIMIT` states, and the exact
-one (:class:`planner.search.Planner`, :class:`planner.monitor.Monitor`) otherwise.
+one (:class:`planner.planning.search.Planner`, :class:`planner.planning.monitor.Monitor`) otherwise.
 """
 
 from __future__ import annotations
@@ -41,12 +41,13 @@ from functools import lru_cache
 
 import numpy as np
 
-from planner.buchi import Buchi, is_empty, live_states, trim
-from planner.graph import V_MIN, Values, query_values
-from planner.ltl import And, Formula, parse, simplify, to_string
-from planner.ltl_simplify import operands
-from planner.monitor import SATISFIED, UNDECIDED, VIOLATED, Judgement, Monitor, Verdicts
-from planner.search import (
+from planner.automata.buchi import Buchi, is_empty, live_states, trim
+from planner.automata.translation import translate
+from planner.formulas import And, Formula, parse, simplify, to_string
+from planner.formulas.simplifier import operands
+from planner.planning.graph import V_MIN, Values, query_values
+from planner.planning.monitor import SATISFIED, UNDECIDED, VIOLATED, Judgement, Monitor, Verdicts
+from planner.planning.search import (
     NoExecutablePlanError,
     Plan,
     Planner,
@@ -54,7 +55,6 @@ from planner.search import (
     UnsatisfiableError,
     checked_props,
 )
-from planner.translate import translate
 
 #: Largest product of the conjuncts' automaton sizes that is still translated whole.
 PRODUCT_LIMIT = 16
@@ -151,7 +151,7 @@ def _component(b: Buchi) -> _Component:
 class ConjunctionPlanner:
     """Plans for a large conjunction by a beam search over its conjuncts' states.
 
-    Same interface as :class:`planner.search.Planner` (``plan``, ``props``); the
+    Same interface as :class:`planner.planning.search.Planner` (``plan``, ``props``); the
     ``node`` of a plan step numbers product states, so ``start=`` replans from
     where an episode is. The search's letters are single propositions whether or
     not the environment is ``exclusive`` (a plan never needs two at once).
@@ -164,7 +164,7 @@ class ConjunctionPlanner:
                  exclusive: bool = True, omega: float = 5.0) -> None:
         f, parts, automata = _conjuncts(formula, tuple(props))
         if parts is None:
-            raise ValueError(f"'{to_string(f)}' is small enough for planner.search.Planner")
+            raise ValueError(f"'{to_string(f)}' is small enough for planner.Planner")
         self.formula, self.props, self.omega = f, tuple(props), float(omega)
         for part, b in zip(parts, automata, strict=True):
             if is_empty(b):
@@ -328,7 +328,7 @@ class ConjunctionMonitor(Verdicts):
     def __init__(self, formula: str | Formula, props: Sequence[str]) -> None:
         f, parts, _ = _conjuncts(formula, tuple(props))
         if parts is None:
-            raise ValueError(f"'{to_string(f)}' is small enough for planner.monitor.Monitor")
+            raise ValueError(f"'{to_string(f)}' is small enough for planner.Monitor")
         self.formula, self.props = f, tuple(props)
         self.monitors = [Monitor(p, self.props) for p in parts]
 
@@ -358,7 +358,7 @@ def planner_for(formula: str | Formula, props: Sequence[str] | None = None, *,
                 exclusive: bool = False, omega: float = 5.0) -> Planner | ConjunctionPlanner:
     """The exact :class:`Planner`, or a :class:`ConjunctionPlanner` for a large conjunction.
 
-    Arguments and errors as for :class:`planner.search.Planner`.
+    Arguments and errors as for :class:`planner.planning.search.Planner`.
     """
     props = _props_of(formula, props)
     if is_large_conjunction(formula, props):

@@ -52,8 +52,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.buchi import Buchi, Edge, strongly_connected_components, trim
-from planner.cube import conj, implies
+from planner.automata.buchi import Buchi, Edge, strongly_connected_components, trim
+from planner.automata.cube import conj, implies
 
 Values = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """``values(g_from, g_to) -> V``: int arrays ``[Q]`` of proposition indices

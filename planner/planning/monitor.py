@@ -20,10 +20,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from planner.buchi import Buchi, is_empty, trim
-from planner.ltl import Formula, negate, parse
-from planner.search import checked_props
-from planner.translate import translate
+from planner.automata.buchi import Buchi, is_empty, trim
+from planner.automata.translation import translate
+from planner.formulas import Formula, negate, parse
+from planner.planning.search import checked_props
 
 SATISFIED, UNDECIDED, VIOLATED = 1, 0, -1
 

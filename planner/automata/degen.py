@@ -25,9 +25,9 @@ from __future__ import annotations
 
 from collections import defaultdict
 
-from planner.buchi import Buchi, Edge, strongly_connected_components
-from planner.cube import Cube, simplify_cubes
-from planner.gba import TGBA
+from planner.automata.buchi import Buchi, Edge, strongly_connected_components
+from planner.automata.cube import Cube, simplify_cubes
+from planner.automata.tgba import TGBA
 
 
 def _tracked_sets(marks: list[int], n_acc: int) -> list[int]:

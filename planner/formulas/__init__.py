@@ -1,9 +1,13 @@
 """Linear temporal logic: formulas, parsing, printing, rewriting, semantics.
 
-This module is the public face of the LTL layer; the pieces live in
-``ltl_ast`` (the formula tree, printing, NNF), ``ltl_parse`` (Spot's syntax),
-``ltl_simplify`` (equivalence-preserving rewriting) and ``ltl_semantics``
-(truth on lasso words, the reference for tests).
+The formula layer of the planner (it imports nothing else of it but
+:mod:`planner.errors`). The pieces: :mod:`~planner.formulas.ast` (the formula
+tree, printing, NNF), :mod:`~planner.formulas.parser` (Spot's syntax),
+:mod:`~planner.formulas.simplifier` (equivalence-preserving rewriting),
+:mod:`~planner.formulas.implication` (syntactic classes and implication),
+:mod:`~planner.formulas.semantics` (truth on lasso words, the reference for
+tests) and :mod:`~planner.formulas.patterns` (the specification-pattern
+families used to test the translator).
 
 Example:
     >>> f = parse("GF(y & XF w) & G!r")
@@ -15,7 +19,7 @@ Example:
     True
 """
 
-from planner.ltl_ast import (
+from planner.formulas.ast import (
     FALSE,
     TRUE,
     And,
@@ -42,9 +46,9 @@ from planner.ltl_ast import (
     nnf,
     to_string,
 )
-from planner.ltl_parse import LTLSyntaxError, parse
-from planner.ltl_semantics import holds
-from planner.ltl_simplify import simplify
+from planner.formulas.parser import LTLSyntaxError, parse
+from planner.formulas.semantics import holds
+from planner.formulas.simplifier import simplify
 
 __all__ = [
     "FALSE",

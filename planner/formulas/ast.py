@@ -219,7 +219,7 @@ def _child(parent: Binary, child: Formula, left: bool) -> str:
 
 
 def to_string(f: Formula) -> str:
-    """Print ``f`` in Spot's syntax; :func:`planner.ltl.parse` reads it back to ``f``.
+    """Print ``f`` in Spot's syntax; :func:`planner.formulas.parse` reads it back to ``f``.
 
     Args:
         f: the formula.

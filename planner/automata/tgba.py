@@ -20,8 +20,8 @@ from collections import defaultdict
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from planner.cube import Cube, simplify_cubes
-from planner.vwaa import VWAA, Conjunction, undominated
+from planner.automata.cube import Cube, simplify_cubes
+from planner.automata.vwaa import VWAA, Conjunction, undominated
 
 #: A TGBA edge: source, destination, cube, acceptance marks (bit ``i`` = set ``i``).
 TEdge = tuple[int, int, Cube, int]

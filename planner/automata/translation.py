@@ -2,16 +2,16 @@
 
 Pipeline (Gastin & Oddoux 2001, with the reductions of Spot and LTL2BA):
 
-1. :func:`planner.ltl.simplify` rewrites the formula (NNF, eventual/universal
+1. :func:`planner.formulas.simplify` rewrites the formula (NNF, eventual/universal
    rules, syntactic implication); top-level conjuncts that are valid and
    disjuncts that are unsatisfiable are dropped after an emptiness check of
    their own automaton (Spot's containment checks, at the top level only);
-2. :mod:`planner.vwaa` builds a very weak alternating automaton;
-3. :mod:`planner.gba` turns it into a transition-based generalised Büchi
-   automaton, merged by bisimulation (:mod:`planner.reduce`);
-4. :mod:`planner.degen` degeneralises it SCC by SCC into state-based Büchi
+2. :mod:`planner.automata.vwaa` builds a very weak alternating automaton;
+3. :mod:`planner.automata.tgba` turns it into a transition-based generalised Büchi
+   automaton, merged by bisimulation (:mod:`planner.automata.reduce`);
+4. :mod:`planner.automata.degen` degeneralises it SCC by SCC into state-based Büchi
    automata (one per order of acceptance sets tried);
-5. :func:`planner.reduce.reduce_buchi` trims and reduces them (bisimulation,
+5. :func:`planner.automata.reduce.reduce_buchi` trims and reduces them (bisimulation,
    direct simulation); the smallest is returned.
 """
 
@@ -20,15 +20,16 @@ from __future__ import annotations
 from collections.abc import Sequence
 from functools import lru_cache
 
-from planner.buchi import Buchi, Edge, is_empty
-from planner.degen import degeneralizations
-from planner.gba import build_tgba
-from planner.ltl import And, Formula, Or, atomic_propositions, negate, parse, simplify
-from planner.ltl_ast import Binary, Prop, Unary
-from planner.ltl_implication import is_boolean
-from planner.ltl_simplify import mk_and, mk_or, operands
-from planner.reduce import merge_bisimilar_tgba, reduce_buchi
-from planner.vwaa import build_vwaa
+from planner.automata.buchi import Buchi, Edge, is_empty
+from planner.automata.degen import degeneralizations
+from planner.automata.reduce import merge_bisimilar_tgba, reduce_buchi
+from planner.automata.tgba import build_tgba
+from planner.automata.vwaa import build_vwaa
+from planner.errors import PropositionError
+from planner.formulas import And, Formula, Or, atomic_propositions, negate, parse, simplify
+from planner.formulas.ast import Binary, Prop, Unary
+from planner.formulas.implication import is_boolean
+from planner.formulas.simplifier import mk_and, mk_or, operands
 
 
 def translate(formula: str | Formula, props: Sequence[str] | None = None) -> Buchi:
@@ -46,7 +47,7 @@ def translate(formula: str | Formula, props: Sequence[str] | None = None) -> Buc
 
     Raises:
         LTLSyntaxError: if ``formula`` is text that does not parse.
-        ValueError: if ``props`` lacks a proposition of the formula or repeats one.
+        PropositionError: if ``props`` lacks a proposition of the formula or repeats one.
     """
     f = parse(formula) if isinstance(formula, str) else formula
     used = atomic_propositions(f)
@@ -54,10 +55,11 @@ def translate(formula: str | Formula, props: Sequence[str] | None = None) -> Buc
         props = used
     props = tuple(props)
     if len(set(props)) != len(props):
-        raise ValueError(f"repeated propositions in {props}")
+        raise PropositionError(f"repeated propositions in {props}")
     missing = sorted(set(used) - set(props))
     if missing:
-        raise ValueError(f"propositions of the formula missing from props: {', '.join(missing)}")
+        raise PropositionError(
+            f"propositions of the formula missing from props: {', '.join(missing)}")
     shape, names = _shape(f)
     return _rename(_translate(shape, tuple(_PLACEHOLDER.format(i) for i in range(len(names)))),
                    names, props)
