@@ -122,3 +122,19 @@ def test_bad_settings_are_refused_before_training(tmp_path, override, message):
     with pytest.raises(ConfigError, match=message):
         train_goal_conditioned("letters", overrides=[override], out_dir=tmp_path,
                                progress=False)
+
+
+def test_progress_fn_sees_every_update_and_logdir_gets_tensorboard_scalars(tmp_path):
+    seen = []
+    overrides = ["ppo.num_envs=8", "ppo.rollout_len=8", "ppo.total_steps=192",
+                 "ppo.minibatches=2", "ppo.epochs=1", "ppo.policy_hidden=16",
+                 "ppo.value_hidden=16", "ppo.q_hidden=16", "goal_value.hidden=16",
+                 "goal_value.rounds=1", "goal_value.num_envs=8", "goal_value.length=75",
+                 "goal_value.samples_per_round=256", "goal_value.epochs=1",
+                 "goal_value.minibatch_size=128", "eval.num_envs=16"]
+    train_goal_conditioned("letters", overrides=overrides, out_dir=tmp_path, progress=False,
+                           progress_fn=lambda step, m: seen.append((step, m)),
+                           logdir=tmp_path / "tb")
+    assert [s for s, _ in seen] == [64, 128, 192]
+    assert {"success_rate", "loss/total", "loss/entropy", "sps"} <= set(seen[0][1])
+    assert any(p.name.startswith("events.out.tfevents") for p in (tmp_path / "tb").iterdir())

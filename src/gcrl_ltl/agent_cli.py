@@ -92,6 +92,7 @@ def configure_train(parser: argparse.ArgumentParser) -> Handler:
     parser.add_argument("--name", default=None, help="checkpoint name (default: ENV)")
     parser.add_argument("--resume", action="store_true", help="continue from the last save")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.add_argument("--logdir", help="write TensorBoard scalars of every update there")
 
     def handler(args: argparse.Namespace) -> int:
         from gcrl_ltl.train import TrainingDivergedError, train_goal_conditioned
@@ -99,7 +100,8 @@ def configure_train(parser: argparse.ArgumentParser) -> Handler:
         try:
             path = train_goal_conditioned(args.env, args.preset, args.overrides,
                                           Path(args.out), resume=args.resume,
-                                          progress=not args.no_progress, name=args.name)
+                                          progress=not args.no_progress, name=args.name,
+                                          logdir=args.logdir)
         except KeyError as e:
             raise CommandError(str(e.args[0]) if e.args else str(e)) from e
         except ValueError as e:

@@ -18,7 +18,7 @@ import platform
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -66,6 +66,7 @@ def run_ppo(
     progress: bool = True,
     stop_after: int | None = None,
     trainer: Trainer | None = None,
+    progress_fn: ProgressFn | None = None,
 ) -> tuple[Trainer, TrainState, dict[str, Any]]:
     """Train PPO on ``env``, saving the training state to ``state_path`` periodically.
 
@@ -73,32 +74,80 @@ def run_ppo(
         env: goal-conditioned env (one instance).
         cfg: configuration (``cfg.ppo`` is used here).
         state_path: where the training state is saved (None: never).
-        resume: continue from ``state_path`` if it exists (its config must equal ``cfg``).
+        resume: continue from ``state_path`` if it exists (see :func:`check_resumable`).
         progress: show a tqdm bar with SPS and success rate.
         stop_after: stop (after saving) once this many updates are done in total; for
             time-boxed runs and tests.
         trainer: a trainer already built for ``(env, cfg.ppo)`` (reuses its compilation).
+        progress_fn: called after every update as ``progress_fn(env_steps, metrics)``
+            with the update's metrics flattened to ``{"success_rate": ..., "loss/total":
+            ...}`` (Brax's ``train(progress_fn=...)`` convention).
 
     Returns:
         ``(trainer, train_state, log)`` with ``log`` = updates, env steps, wall time and a
         short learning curve.
     """
-    pcfg = cfg.ppo
+    trainer = trainer or make_trainer(env, cfg.ppo, discrete=cfg.env.discrete)
+    ts, log = run_updates(trainer, cfg.ppo.num_updates, cfg.ppo.steps_per_update, cfg,
+                          jax.random.key(cfg.ppo.seed), state_path, resume, progress,
+                          stop_after, progress_fn)
+    return trainer, ts, log
+
+
+ProgressFn = Callable[[int, dict[str, float]], None]
+"""``(env_steps, metrics) -> None``, called after every update."""
+
+
+def flat_metrics(metrics: Any, prefix: str = "") -> dict[str, float]:
+    """A metrics NamedTuple (nested ones too) as ``{"name": float, "loss/total": ...}``."""
+    out: dict[str, float] = {}
+    for name, value in zip(metrics._fields, metrics, strict=True):
+        if hasattr(value, "_fields"):
+            out.update(flat_metrics(value, f"{prefix}{name}/"))
+        else:
+            out[f"{prefix}{name}"] = float(np.asarray(value).mean())
+    return out
+
+
+def run_updates(
+    trainer: Any, num_updates: int, steps_per_update: int, cfg: C.TrainConfig,
+    key: jax.Array, state_path: Path | None = None, resume: bool = False,
+    progress: bool = True, stop_after: int | None = None,
+    progress_fn: ProgressFn | None = None,
+) -> tuple[Any, dict[str, Any]]:
+    """The Python loop around a jitted ``trainer.update`` (PPO or GCSL).
+
+    It only logs, checks and saves: a NaN/Inf loss stops the run at that update
+    (:class:`TrainingDivergedError`, the state before it is saved), the whole
+    training state is saved every ``cfg.checkpoint_every`` updates (atomic), and
+    ``resume`` continues from the saved state.
+
+    Args:
+        trainer: ``init(key) -> state`` (with an ``update`` counter) and
+            ``update(state) -> (state, metrics)``; metrics have ``success_rate``,
+            ``steps_to_goal`` and a ``loss`` NamedTuple with ``entropy``.
+        num_updates: updates of the whole run.
+        steps_per_update: env steps per update.
+        cfg: the whole configuration (saved with the state, checked on resume).
+        key: PRNG key of ``trainer.init``.
+
+    Returns:
+        ``(state, log)``.
+    """
     resuming = resume and state_path is not None and ck.paths(state_path)[0].exists()
     if resuming:
         check_resumable(ck.read_metadata(state_path).get("config", {}), C.to_dict(cfg),
                         state_path)
-    trainer = trainer or make_trainer(env, pcfg, discrete=cfg.env.discrete)
-    ts = trainer.init(jax.random.key(pcfg.seed))
+    ts = trainer.init(key)
     log: dict[str, Any] = {"wall_time_s": 0.0, "curve": []}
     if resuming:
         ts, meta = ck.load_pytree(state_path, ts)
         log = meta["log"]
     start = int(ts.update)
     log["started_at_update"] = start
-    end = pcfg.num_updates if stop_after is None else min(stop_after, pcfg.num_updates)
-    bar = _progress(pcfg.num_updates, start, progress)
-    curve_every = max(pcfg.num_updates // 50, 1)
+    end = num_updates if stop_after is None else min(stop_after, num_updates)
+    bar = _progress(num_updates, start, progress)
+    curve_every = max(num_updates // 50, 1)
 
     def save(u: int) -> None:
         if state_path is not None:
@@ -117,14 +166,16 @@ def run_ppo(
                 f"update {u + 1}: {bad} is not finite; training stopped"
                 + (f", the training state of update {u} is kept in {ck.paths(state_path)[0]}"
                    if state_path is not None else ""))
-        if (u + 1) % curve_every == 0 or u + 1 == end or bar is not None:
+        if (u + 1) % curve_every == 0 or u + 1 == end or bar is not None or progress_fn:
             m = jax.device_get(m)
             now = time.perf_counter()
             log["wall_time_s"] += now - t_last
-            sps = pcfg.steps_per_update / max(now - t_last, 1e-9)
+            sps = steps_per_update / max(now - t_last, 1e-9)
             t_last = now
+            if progress_fn is not None:
+                progress_fn((u + 1) * steps_per_update, {**flat_metrics(m), "sps": sps})
             if (u + 1) % curve_every == 0:
-                log["curve"].append({"env_steps": (u + 1) * pcfg.steps_per_update,
+                log["curve"].append({"env_steps": (u + 1) * steps_per_update,
                                      "success_rate": round(float(m.success_rate), 4),
                                      "steps_to_goal": round(float(m.steps_to_goal), 2),
                                      "entropy": round(float(m.loss.entropy), 4)})
@@ -138,8 +189,34 @@ def run_ppo(
     if bar is not None:
         bar.close()
     log["updates"] = int(ts.update)
-    log["env_steps"] = int(ts.update) * pcfg.steps_per_update
-    return trainer, ts, log
+    log["env_steps"] = int(ts.update) * steps_per_update
+    return ts, log
+
+
+def _both(first: ProgressFn | None, second: ProgressFn) -> ProgressFn:
+    if first is None:
+        return second
+
+    def call(step: int, metrics: dict[str, float]) -> None:
+        first(step, metrics)
+        second(step, metrics)
+
+    return call
+
+
+def tensorboard_logger(logdir: str | Path) -> ProgressFn:
+    """A ``progress_fn`` writing every metric as a TensorBoard scalar under ``logdir``
+    (``tensorboardX``, installed with Brax); step = env steps."""
+    from tensorboardX import SummaryWriter
+
+    writer = SummaryWriter(str(logdir))
+
+    def log(step: int, metrics: dict[str, float]) -> None:
+        for name, value in metrics.items():
+            writer.add_scalar(name, value, step)
+        writer.flush()
+
+    return log
 
 
 RESUMABLE_FIELDS = ("ppo.total_steps", "checkpoint_every", "eval.num_envs", "eval.seed")
@@ -250,6 +327,8 @@ def train_goal_conditioned(
     progress: bool = True,
     name: str | None = None,
     stop_after: int | None = None,
+    progress_fn: ProgressFn | None = None,
+    logdir: str | Path | None = None,
 ) -> Path:
     """Train a goal-conditioned agent and its goal-value function; save the checkpoint.
 
@@ -263,6 +342,9 @@ def train_goal_conditioned(
         name: checkpoint name (default: ``env_name``).
         stop_after: stop PPO after this many updates (the training state is saved; no
             final checkpoint); resume later with ``resume=True``.
+        progress_fn: ``(env_steps, metrics) -> None`` after every update (see
+            :func:`run_ppo`).
+        logdir: also write every metric as a TensorBoard scalar there.
 
     Returns:
         Path of the final ``.npz`` (or of the training state if stopped early).
@@ -277,8 +359,12 @@ def train_goal_conditioned(
     name = name or env_name
     out = V.check_writable_dir("--out", out_dir)
     state_path = out / f"{name}.train"
+    if logdir is not None:
+        V.check_writable_dir("--logdir", logdir)
+        progress_fn = _both(progress_fn, tensorboard_logger(logdir))
     env = build_env(cfg.env)
-    trainer, ts, ppo_log = run_ppo(env, cfg, state_path, resume, progress, stop_after)
+    trainer, ts, ppo_log = run_ppo(env, cfg, state_path, resume, progress, stop_after,
+                                   progress_fn=progress_fn)
     if ppo_log["updates"] < cfg.ppo.num_updates:
         return ck.paths(state_path)[0]
 
