@@ -1,0 +1,588 @@
+"""Ant-16rooms: the MuJoCo Ant in a maze of 4 × 4 rooms, on MuJoCo-MJX.
+
+The environment of the paper's App. F and G.1 (numbers in `reference/SPEC.md`,
+"Ant-16rooms"): 4 × 4 rooms of 8 × 8 interior separated by walls 1 thick
+(wall centre lines at −4, 5, 14, 23, 32 on each axis), a door 4 wide in every
+wall between two neighbouring rooms, and two physical 2 × 2 obstacles at the
+centres of rooms (1, 0) and (2, 3). Room (r, c) is row r (y) and column c (x);
+its centre is (9c, 9r) and room (0, 0) is the bottom-left one; the ant starts
+at its centre. The robot is Brax's `ant.xml`, whose physics is copied below
+(`_ANT`; `tests/test_ant16rooms.py` compares the two models).
+
+Geometry choices: SPEC's wall lines put room c's interior at [9c − 3.5, 9c + 4.5],
+so the room centres (9c, 9r) that the labels use sit 0.5 off the interiors'
+middles; the doors are centred on the room centres' lines (9k ± 2), so that a
+straight line joins the centres of two neighbouring rooms through their door.
+The obstacles cover the whole 1.0 disc of their room's label, so `room_1_0` and
+`room_2_3` can never hold (the torso, radius 0.25, stays 1.25 from the centre).
+
+The maze is static world geometry, the same for every episode; `maze=False`
+gives the open floor that the primitives are trained on.
+
+MJX settings (chosen by measurement)
+------------------------------------
+Bare physics (jitted `lax.scan` of `jax.vmap`ped 5 × `mjx.step`) of the model
+variants, ants at random free points of the maze under fixed random actions,
+2-core CPU shared with other jobs, batch 256, best of 2 interleaved rounds
+(`python scripts/bench_envs.py --env ant16rooms --batch 256 --steps 5 --repeats 2
+--variants`; rates vary by ~15 % between runs):
+
+| model variant | env steps/s |
+|---|---|
+| open floor (`maze=False`) | 8.7k |
+| maze, torso collides, 4 nearest pairs, Newton 1 iteration (chosen) | 6.4k |
+| same, frictionless walls (condim 1) | 6.6k |
+| torso collides, all 68 torso–box pairs (no broad phase) | 2.0k |
+| torso and feet collide, 8 nearest pairs | 4.5k |
+| torso and feet collide, all 340 pairs | 0.43k |
+| every ant geom collides, 8 nearest pairs per geom type | 2.1k |
+| torso, Newton 4 iterations | 3.3k |
+| torso, CG 4 iterations | 4.1k |
+
+* **Contacts.** The feet touch the floor (Brax's ant: only the 4 foot spheres,
+  `contype` 1, meet the floor's `conaffinity` 1). The maze's boxes have
+  `conaffinity` 2 and, by default, only the torso sphere (radius 0.25) has
+  `contype` 2: walls and obstacles stop the torso, physically (soft contacts,
+  friction 1), and the legs pass through them. A leg reaches ~0.9 from the torso
+  centre, so a leg can enter a wall (1 thick) by up to ~0.65 while the torso is
+  pressed against it, but never cross it; a torso can only pass through a door.
+  Letting the feet or every geom collide too (`colliders`) costs 0.7× / 0.33×.
+* **Broad phase.** MJX computes every candidate pair each physics step; its
+  `max_geom_pairs` custom numeric keeps, per collision function, only the pairs
+  whose bounding spheres are nearest (here 4 of 68 torso–box pairs): 3.2× faster
+  than all pairs. It is exact while at most 4 boxes' bounding spheres reach the
+  torso's, so the walls are cut into pieces at most 5 long (the outer walls too);
+  at most 3 reach it anywhere in the maze (`tests/test_ant16rooms.py` checks the
+  compiled model on a 0.1 grid).
+* **Solver: Newton, 1 iteration, 4 line-search steps** (Brax's MJX ant); 4
+  iterations cost 2×. Pushed against a wall with a force of the ant's weight,
+  the torso penetrates it by < 0.03 on impact and < 0.001 at rest (tested).
+* **Time: 5 substeps of 0.01 s** (Brax's and Gym's ant, env step 0.05 s), since
+  the physics cost is linear in substeps (`NOTES.md`).
+* **eulerdamp disabled** (`NOTES.md`: `jax.vmap(mjx.step)` of the Ant deadlocks
+  on XLA:CPU at batch ≥ 512 with it on).
+* **Reset** writes `qpos`/`qvel` into a template `mjx.Data`, without any
+  `mjx.step`/`mjx.forward`; derived fields are filled by the first step.
+* **Contact forces** for the primitives' reward (Eq. 8) are not computed by
+  `mjx.step`; `contact_forces=True` fills `cfrc_ext` once per env step.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from brax.envs.base import Env, State
+from mujoco import mjx
+
+from envs_mjx.spec import SkillSpec, frozen
+
+ROOMS = 4
+"""Rooms per row and per column."""
+ROOM_PITCH = 9.0
+"""Distance between the centres of neighbouring rooms (interior 8 + wall 1)."""
+WALL_LINES = (-4.0, 5.0, 14.0, 23.0, 32.0)
+"""Centre lines of the walls, the same on both axes (SPEC)."""
+WALL_THICKNESS = 1.0
+"""Thickness of every wall."""
+DOOR_WIDTH = 4.0
+"""Width of the doors, centred on the lines x = 9c (or y = 9r) of the room centres."""
+WALL_HEIGHT = 1.0
+"""Height of walls and obstacles (a healthy torso is below z = 1.0)."""
+OBSTACLE_ROOMS = ((1, 0), (2, 3))
+"""Rooms (row, column) with a square obstacle at their centre."""
+OBSTACLE_HALF = 1.0
+"""Half side of the square obstacles (2 × 2)."""
+START_ROOM = (0, 0)
+"""Room (row, column) at whose centre the ant starts."""
+LABEL_RADIUS = 1.0
+"""`room_R_C` holds when the torso's (x, y) is within this distance of (9C, 9R)."""
+PROPOSITIONS = tuple(f"room_{r}_{c}" for r in range(ROOMS) for c in range(ROOMS))
+"""Proposition names, row-major: index 4R + C is room (R, C)."""
+POSITION_SCALE = 1.0 / ROOM_PITCH
+"""The observed torso position is (x, y) · scale: (column, row) in room units."""
+SENSOR_SIZE = 27
+"""The ant's proprioception, `obs[2:]`: qpos[2:] (13) and qvel (14), Brax's ant observation."""
+
+
+# ----------------------------------------------------------------------------- geometry
+def room_centres() -> np.ndarray:
+    """float32[16, 2]: the (x, y) centre of each room, in `PROPOSITIONS` order."""
+    r, c = np.divmod(np.arange(ROOMS * ROOMS), ROOMS)
+    return np.stack([c, r], axis=1).astype(np.float32) * ROOM_PITCH
+
+
+def _wall_pieces(outer: bool) -> list[tuple[float, float]]:
+    """Intervals [a, b] along a wall line: solid pieces between the doors (inner walls)
+    or the whole wall cut at the same points (outer walls, no doors)."""
+    lo, hi = WALL_LINES[0] - WALL_THICKNESS / 2, WALL_LINES[-1] + WALL_THICKNESS / 2
+    cuts = [lo]
+    for k in range(ROOMS):
+        cuts += [ROOM_PITCH * k - DOOR_WIDTH / 2, ROOM_PITCH * k + DOOR_WIDTH / 2]
+    cuts.append(hi)
+    pieces = list(zip(cuts[:-1], cuts[1:], strict=True))
+    return pieces if outer else pieces[::2]
+
+
+def wall_boxes() -> np.ndarray:
+    """float32[W, 4]: the walls as axis-aligned rectangles (cx, cy, hx, hy) in the plane.
+
+    Each wall line is cut into pieces no longer than 5 (the outer walls at the
+    same points as the inner ones), so that every piece's bounding sphere is
+    small; MJX's broad phase ranks pairs by it (module notes). W = 66.
+    """
+    half = WALL_THICKNESS / 2
+    boxes = []
+    for line in WALL_LINES:
+        outer = line in (WALL_LINES[0], WALL_LINES[-1])
+        for a, b in _wall_pieces(outer):
+            boxes.append((line, (a + b) / 2, half, (b - a) / 2))   # x = line, along y
+            boxes.append(((a + b) / 2, line, (b - a) / 2, half))   # y = line, along x
+    return np.asarray(boxes, np.float32)
+
+
+def obstacle_boxes() -> np.ndarray:
+    """float32[2, 4]: the obstacles (cx, cy, hx, hy) at the centres of `OBSTACLE_ROOMS`."""
+    return np.asarray([(ROOM_PITCH * c, ROOM_PITCH * r, OBSTACLE_HALF, OBSTACLE_HALF)
+                       for r, c in OBSTACLE_ROOMS], np.float32)
+
+
+def maze_layout() -> dict[str, np.ndarray]:
+    """The maze for pictures: ``{"walls": [W, 4], "obstacles": [2, 4], "rooms": [16, 2]}``
+    (rectangles as (cx, cy, hx, hy); rooms as centres)."""
+    return {"walls": wall_boxes(), "obstacles": obstacle_boxes(), "rooms": room_centres()}
+
+
+def inside_boxes(xy: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """bool[...]: whether points ``xy[..., 2]`` are within `margin` of a wall or obstacle."""
+    boxes = np.concatenate([wall_boxes(), obstacle_boxes()])
+    d = np.abs(np.asarray(xy)[..., None, :] - boxes[:, :2]) - boxes[:, 2:]
+    return (np.linalg.norm(np.maximum(d, 0.0), axis=-1) <= margin).any(axis=-1)
+
+
+# ----------------------------------------------------------------------------- model
+# Brax's ant.xml (brax/envs/assets/ant.xml): the same bodies, joints, geoms and
+# actuators; the floor and collision bits are set by `Ant16Rooms.mjcf`.
+_ANT = """
+    <body name="torso" pos="0 0 0.75">
+      <geom name="torso_geom" pos="0 0 0" size="0.25" type="sphere" contype="{torso}"/>
+      <joint armature="0" damping="0" limited="false" margin="0.01" name="root" pos="0 0 0"
+             type="free"/>
+      <body name="front_left_leg" pos="0 0 0">
+        <geom fromto="0.0 0.0 0.0 0.2 0.2 0.0" name="aux_1_geom" size="0.08" type="capsule"
+              contype="{legs}"/>
+        <body name="aux_1" pos="0.2 0.2 0">
+          <joint axis="0 0 1" name="hip_1" pos="0.0 0.0 0.0" range="-30 30" type="hinge"/>
+          <geom fromto="0.0 0.0 0.0 0.2 0.2 0.0" name="left_leg_geom" size="0.08"
+                type="capsule" contype="{legs}"/>
+          <body pos="0.2 0.2 0">
+            <joint axis="-1 1 0" name="ankle_1" pos="0.0 0.0 0.0" range="30 70" type="hinge"/>
+            <geom fromto="0.0 0.0 0.0 0.4 0.4 0.0" name="left_ankle_geom" size="0.08"
+                  type="capsule" contype="{legs}"/>
+            <geom name="left_foot_geom" contype="{feet}" pos="0.4 0.4 0" size="0.08"
+                  type="sphere" mass="0"/>
+          </body>
+        </body>
+      </body>
+      <body name="front_right_leg" pos="0 0 0">
+        <geom fromto="0.0 0.0 0.0 -0.2 0.2 0.0" name="aux_2_geom" size="0.08" type="capsule"
+              contype="{legs}"/>
+        <body name="aux_2" pos="-0.2 0.2 0">
+          <joint axis="0 0 1" name="hip_2" pos="0.0 0.0 0.0" range="-30 30" type="hinge"/>
+          <geom fromto="0.0 0.0 0.0 -0.2 0.2 0.0" name="right_leg_geom" size="0.08"
+                type="capsule" contype="{legs}"/>
+          <body pos="-0.2 0.2 0">
+            <joint axis="1 1 0" name="ankle_2" pos="0.0 0.0 0.0" range="-70 -30" type="hinge"/>
+            <geom fromto="0.0 0.0 0.0 -0.4 0.4 0.0" name="right_ankle_geom" size="0.08"
+                  type="capsule" contype="{legs}"/>
+            <geom name="right_foot_geom" contype="{feet}" pos="-0.4 0.4 0" size="0.08"
+                  type="sphere" mass="0"/>
+          </body>
+        </body>
+      </body>
+      <body name="back_leg" pos="0 0 0">
+        <geom fromto="0.0 0.0 0.0 -0.2 -0.2 0.0" name="aux_3_geom" size="0.08" type="capsule"
+              contype="{legs}"/>
+        <body name="aux_3" pos="-0.2 -0.2 0">
+          <joint axis="0 0 1" name="hip_3" pos="0.0 0.0 0.0" range="-30 30" type="hinge"/>
+          <geom fromto="0.0 0.0 0.0 -0.2 -0.2 0.0" name="back_leg_geom" size="0.08"
+                type="capsule" contype="{legs}"/>
+          <body pos="-0.2 -0.2 0">
+            <joint axis="-1 1 0" name="ankle_3" pos="0.0 0.0 0.0" range="-70 -30" type="hinge"/>
+            <geom fromto="0.0 0.0 0.0 -0.4 -0.4 0.0" name="third_ankle_geom" size="0.08"
+                  type="capsule" contype="{legs}"/>
+            <geom name="third_foot_geom" contype="{feet}" pos="-0.4 -0.4 0" size="0.08"
+                  type="sphere" mass="0"/>
+          </body>
+        </body>
+      </body>
+      <body name="right_back_leg" pos="0 0 0">
+        <geom fromto="0.0 0.0 0.0 0.2 -0.2 0.0" name="aux_4_geom" size="0.08" type="capsule"
+              contype="{legs}"/>
+        <body name="aux_4" pos="0.2 -0.2 0">
+          <joint axis="0 0 1" name="hip_4" pos="0.0 0.0 0.0" range="-30 30" type="hinge"/>
+          <geom fromto="0.0 0.0 0.0 0.2 -0.2 0.0" name="rightback_leg_geom" size="0.08"
+                type="capsule" contype="{legs}"/>
+          <body pos="0.2 -0.2 0">
+            <joint axis="1 1 0" name="ankle_4" pos="0.0 0.0 0.0" range="30 70" type="hinge"/>
+            <geom fromto="0.0 0.0 0.0 0.4 -0.4 0.0" name="fourth_ankle_geom" size="0.08"
+                  type="capsule" contype="{legs}"/>
+            <geom name="fourth_foot_geom" contype="{feet}" pos="0.4 -0.4 0" size="0.08"
+                  type="sphere" mass="0"/>
+          </body>
+        </body>
+      </body>
+    </body>"""
+
+_MJCF = """
+<mujoco model="ant16rooms">
+  <compiler angle="degree" coordinate="local" inertiafromgeom="true"/>
+  <option timestep="{timestep}" solver="{solver}" iterations="{iterations}"
+          ls_iterations="{ls_iterations}">
+    <flag eulerdamp="disable"/>
+  </option>
+  <custom>
+    <numeric data="{max_geom_pairs}" name="max_geom_pairs"/>
+  </custom>
+  <default>
+    <joint armature="1" damping="1" limited="true"/>
+    <geom contype="0" conaffinity="0" condim="3" density="5.0" friction="1 0.5 0.5"
+          rgba="0.4 0.33 0.26 1.0"/>
+  </default>
+  <worldbody>
+    <geom conaffinity="1" condim="3" name="floor" pos="14 14 0" size="20 20 0.1" type="plane"
+          rgba="0.5 0.5 0.5 1.0"/>
+    {maze}
+    {ant}
+  </worldbody>
+  <actuator>
+    <motor ctrllimited="true" ctrlrange="-1.0 1.0" joint="hip_4" gear="150"/>
+    <motor ctrllimited="true" ctrlrange="-1.0 1.0" joint="ankle_4" gear="150"/>
+    <motor ctrllimited="true" ctrlrange="-1.0 1.0" joint="hip_1" gear="150"/>
+    <motor ctrllimited="true" ctrlrange="-1.0 1.0" joint="ankle_1" gear="150"/>
+    <motor ctrllimited="true" ctrlrange="-1.0 1.0" joint="hip_2" gear="150"/>
+    <motor ctrllimited="true" ctrlrange="-1.0 1.0" joint="ankle_2" gear="150"/>
+    <motor ctrllimited="true" ctrlrange="-1.0 1.0" joint="hip_3" gear="150"/>
+    <motor ctrllimited="true" ctrlrange="-1.0 1.0" joint="ankle_3" gear="150"/>
+  </actuator>
+</mujoco>
+"""
+_BOX = ('<geom name="{name}" type="box" pos="{x} {y} {z}" size="{hx} {hy} {z}" '
+        'contype="0" conaffinity="2" condim="{condim}" rgba="{rgba}"/>')
+_MAZE_BIT = 2
+"""Collision bit of the maze: an ant geom collides with it iff its contype has this bit."""
+
+INIT_QPOS = np.asarray([0.0, 0.0, 0.55, 1.0, 0.0, 0.0, 0.0,
+                        0.0, 1.0, 0.0, -1.0, 0.0, -1.0, 0.0, 1.0], np.float32)
+"""Brax's `init_qpos` of the ant (torso at z 0.55, ankles at ±1 rad), at the origin."""
+COLLIDERS = ("torso", "torso_feet", "all")
+"""Which ant geoms collide with the maze: the torso sphere; also the 4 foot spheres;
+every geom (torso, leg capsules and feet)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Ant16RoomsConfig:
+    """Configuration of `Ant16Rooms` (defaults: the paper's environment and the measured
+    MJX settings of the module notes)."""
+
+    timestep: float = 0.01
+    """Physics time step, in seconds (Brax's ant)."""
+    n_substeps: int = 5
+    """Physics steps per env step (env step = 0.05 s, Brax's and Gym's ant)."""
+    solver: str = "Newton"
+    """MuJoCo constraint solver, `"Newton"` or `"CG"`."""
+    iterations: int = 1
+    """Solver iterations (Brax's MJX ant: 1)."""
+    ls_iterations: int = 4
+    """Line-search iterations (Brax's MJX ant: 4)."""
+    maze: bool = True
+    """Walls and obstacles; False is the open floor (for training the primitives)."""
+    colliders: str = "torso"
+    """Which ant geoms collide with the maze (`COLLIDERS`); the feet always touch the floor."""
+    wall_condim: int = 3
+    """Contact dimensionality of ant–maze contacts: 1 frictionless, 3 with friction."""
+    max_geom_pairs: int = 4
+    """MJX broad phase: per collision function, only the pairs whose bounding spheres are
+    nearest are checked (module notes; −1 checks all pairs)."""
+    reset_noise: float = 0.1
+    """Reset: qpos + U(±noise) (quaternion renormalised), qvel + noise · N(0, 1)."""
+    healthy_z: tuple[float, float] = (0.2, 1.0)
+    """The episode ends when the torso's z leaves this range (Brax's ant)."""
+    contact_forces: bool = False
+    """Fill `pipeline_state.cfrc_ext` (external forces on the bodies, contacts included)
+    after every env step with `mjx.rne_postconstraint`, for the contact cost of Eq. 8."""
+
+    def __post_init__(self):
+        if self.solver not in ("Newton", "CG"):
+            raise ValueError(f"solver must be Newton or CG: {self.solver!r}")
+        if self.colliders not in COLLIDERS:
+            raise ValueError(f"colliders must be one of {COLLIDERS}: {self.colliders!r}")
+        if self.wall_condim not in (1, 3) or self.n_substeps < 1 or self.iterations < 1:
+            raise ValueError("wall_condim in (1, 3), n_substeps >= 1, iterations >= 1 required")
+
+
+def default_config() -> Ant16RoomsConfig:
+    """The default configuration (a fresh frozen instance)."""
+    return Ant16RoomsConfig()
+
+
+class Ant16Rooms(Env):
+    """The MuJoCo Ant in the 16-room maze (one instance; vectorise with `jax.vmap`).
+
+    The base environment gives reward 0 and terminates (`done` = 1) when the
+    torso's z leaves `healthy_z` (Brax's ant: fallen or flipped) or the physics
+    produced NaNs (then `obs` is zeroed); goals, rewards and timeouts come from
+    wrappers. `labels` are the 16 room propositions.
+
+    ### Action space (float32[8], each in [−1, 1]; values outside are clipped)
+
+    Brax's ant: torques 150 · a on the hinges, in the order
+    hip_4, ankle_4, hip_1, ankle_1, hip_2, ankle_2, hip_3, ankle_3.
+
+    ### Observation space (float32[29])
+
+    | index | meaning |
+    |---|---|
+    | 0–1 | torso (x, y) · 1/9: (column, row) in room units; room (r, c)'s centre reads (c, r) |
+    | 2 | torso z |
+    | 3–6 | torso orientation, quaternion (w, x, y, z) |
+    | 7–14 | hinge angles hip_1, ankle_1, hip_2, ankle_2, hip_3, ankle_3, hip_4, ankle_4 |
+    | 15–17 | torso linear velocity (world frame) |
+    | 18–20 | torso angular velocity (local frame) |
+    | 21–28 | hinge velocities, same order as 7–14 |
+
+    Indices 2–28 are Brax's ant observation (`qpos[2:]`, `qvel`; no contact
+    forces) and are what the primitives see (`SENSOR_SIZE`).
+
+    ### State
+
+    `pipeline_state` is the `mjx.Data` (qpos[0:3] = torso position, qpos[3:7] its
+    quaternion); `state.info` is empty, and `step` keeps any entries wrappers add.
+    """
+
+    def __init__(self, config: Ant16RoomsConfig | None = None, **overrides):
+        """Builds the environment and compiles the MJX model.
+
+        Args:
+          config: the configuration; defaults to `default_config()`.
+          **overrides: fields of `Ant16RoomsConfig` to replace.
+        """
+        config = config or default_config()
+        self.config = dataclasses.replace(config, **overrides) if overrides else config
+        self.mj_model = mujoco.MjModel.from_xml_string(self.mjcf())
+        self.mjx_model = mjx.put_model(self.mj_model)
+        self._data0 = mjx.make_data(self.mjx_model)
+        self._centres = jnp.asarray(room_centres())
+
+    def mjcf(self) -> str:
+        """The MJCF of the ant and (with `maze`) the walls and obstacles for this config."""
+        c = self.config
+        maze = ""
+        if c.maze:
+            half_z = WALL_HEIGHT / 2
+            boxes = [("wall", b, "0.6 0.6 0.6 1") for b in wall_boxes()]
+            boxes += [("obstacle", b, "0.1 0.1 0.1 1") for b in obstacle_boxes()]
+            maze = "\n    ".join(
+                _BOX.format(name=f"{kind}_{i}", x=x, y=y, z=half_z, hx=hx, hy=hy,
+                            condim=c.wall_condim, rgba=rgba)
+                for i, (kind, (x, y, hx, hy), rgba) in enumerate(boxes))
+        torso = _MAZE_BIT if c.maze else 0
+        feet = 1 | (_MAZE_BIT if c.maze and c.colliders != "torso" else 0)
+        legs = _MAZE_BIT if c.maze and c.colliders == "all" else 0
+        ant = _ANT.format(torso=torso, feet=feet, legs=legs)
+        return _MJCF.format(timestep=c.timestep, solver=c.solver, iterations=c.iterations,
+                            ls_iterations=c.ls_iterations, max_geom_pairs=c.max_geom_pairs,
+                            maze=maze, ant=ant)
+
+    # ----------------------------------------------------------------- properties
+    @property
+    def propositions(self) -> tuple[str, ...]:
+        """`room_R_C` for every room, row-major (the order of `labels`)."""
+        return PROPOSITIONS
+
+    @property
+    def observation_size(self) -> int:
+        return 2 + SENSOR_SIZE
+
+    @property
+    def action_size(self) -> int:
+        return 8
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    @property
+    def dt(self) -> float:
+        """Seconds per env step."""
+        return self.config.timestep * self.config.n_substeps
+
+    @property
+    def goal_dim(self) -> int:
+        """Size of the goal vectors for this env (24, as ZoneEnv's)."""
+        return 24
+
+    # ----------------------------------------------------------------------- API
+    def reset(self, rng: jax.Array) -> State:
+        """The ant at the centre of `START_ROOM`, with the reset noise.
+
+        Args:
+          rng: PRNG key.
+        """
+        r, c = START_ROOM
+        return self.reset_to(rng, jnp.asarray([c, r], jnp.float32) * ROOM_PITCH)
+
+    def reset_to(self, rng: jax.Array | None, xy: jax.Array, yaw: jax.Array | float = 0.0
+                 ) -> State:
+        """Builds a state with the torso at a given (x, y) (hand-made starts, tests).
+
+        Args:
+          rng: PRNG key of the reset noise (`Ant16RoomsConfig.reset_noise`), or None
+            for none (Brax's `init_qpos` exactly, at rest).
+          xy: float[2], the torso's planar position.
+          yaw: float[], the torso's heading in radians about +z (0: legs 1 and 4 ahead, +x).
+
+        Returns:
+          A state with reward 0 and done 0.
+        """
+        xy = jnp.asarray(xy, jnp.float32)
+        if xy.shape != (2,):
+            raise ValueError(f"expected xy [2], got {xy.shape}")
+        half = 0.5 * jnp.asarray(yaw, jnp.float32)
+        qpos = jnp.asarray(INIT_QPOS).at[:2].set(xy)
+        qpos = qpos.at[3:7].set(jnp.stack([jnp.cos(half), 0.0 * half, 0.0 * half, jnp.sin(half)]))
+        qvel = jnp.zeros(self.mj_model.nv, jnp.float32)
+        if rng is not None:
+            k_pos, k_vel = jax.random.split(rng)
+            noise = self.config.reset_noise
+            qpos = qpos + jax.random.uniform(k_pos, qpos.shape, jnp.float32, -noise, noise)
+            qpos = qpos.at[3:7].set(qpos[3:7] / jnp.linalg.norm(qpos[3:7]))
+            qvel = noise * jax.random.normal(k_vel, qvel.shape, jnp.float32)
+        data = self._data0.replace(qpos=qpos, qvel=qvel)
+        zero = jnp.zeros((), jnp.float32)
+        return State(pipeline_state=data, obs=self._observation(data), reward=zero, done=zero,
+                     metrics={}, info={})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        """Applies the action for `n_substeps` physics steps.
+
+        Args:
+          state: current state.
+          action: float[8] in [−1, 1] (see the class docstring).
+
+        Returns:
+          The next state (reward 0; done 1 when unhealthy or on NaN physics).
+        """
+        data = state.pipeline_state.replace(ctrl=jnp.clip(action, -1.0, 1.0))
+        data = jax.lax.fori_loop(0, self.config.n_substeps,
+                                 lambda _, d: mjx.step(self.mjx_model, d), data)
+        if self.config.contact_forces:
+            data = mjx.rne_postconstraint(self.mjx_model, data)
+        nan = jnp.isnan(data.qpos).any() | jnp.isnan(data.qvel).any()
+        obs = jnp.where(nan, 0.0, self._observation(data))
+        done = nan | ~self.healthy(data)
+        return state.replace(pipeline_state=data, obs=obs, reward=jnp.zeros((), jnp.float32),
+                             done=done.astype(jnp.float32))
+
+    def healthy(self, data: mjx.Data) -> jax.Array:
+        """bool[]: the torso's z is within `healthy_z` (False for NaN)."""
+        lo, hi = self.config.healthy_z
+        z = data.qpos[2]
+        return (z >= lo) & (z <= hi)
+
+    def labels(self, state: State) -> jax.Array:
+        """The labelling function L.
+
+        Args:
+          state: a state.
+
+        Returns:
+          bool[16]: per room of `propositions`, whether the torso's (x, y) is within
+          `LABEL_RADIUS` of the room's centre.
+        """
+        d2 = jnp.sum((self._centres - state.pipeline_state.qpos[:2]) ** 2, axis=-1)
+        return d2 <= LABEL_RADIUS**2
+
+    # --------------------------------------------------------------- observation
+    def _observation(self, data: mjx.Data) -> jax.Array:
+        """float32[29]: scaled torso (x, y), then qpos[2:] and qvel (class docstring)."""
+        return jnp.concatenate([data.qpos[:2] * POSITION_SCALE, data.qpos[2:], data.qvel])
+
+
+@functools.lru_cache(maxsize=1)
+def brax_ant_model() -> mujoco.MjModel:
+    """Brax's own `ant.xml`, for comparisons (tests)."""
+    from etils import epath
+
+    return mujoco.MjModel.from_xml_path(str(epath.resource_path("brax") / "envs/assets/ant.xml"))
+
+
+# ----------------------------------------------------------------------------- skills
+CTRL_COST = 0.5
+"""c_a of Eq. 8: the cost c_a · Σ a² of the 8 actions (Brax's ant `ctrl_cost_weight`)."""
+CONTACT_COST = 5e-4
+"""c_f of Eq. 8: the cost c_f · Σ clip(cfrc_ext, ±1)² (Brax's and Gym's ant contact cost)."""
+HEALTHY_REWARD = 1.0
+"""c_h of Eq. 8: the reward while the torso is within `healthy_z`."""
+SKILL_VELOCITY_SCALE = 0.1
+"""The skills see the torso's angular velocity and the hinge velocities times this
+(a fixed normalisation: they reach ~10 rad/s; the project's PPO does not normalise)."""
+
+
+def ant_skill_sensors(obs: jax.Array) -> jax.Array:
+    """What a skill sees, ``float32[..., 27]`` of ``obs[..., 29]``: torso z, quaternion and
+    hinge angles, the torso's linear velocity, then its angular velocity and the hinge
+    velocities times `SKILL_VELOCITY_SCALE` (no x, y)."""
+    return jnp.concatenate([obs[..., 2:18], SKILL_VELOCITY_SCALE * obs[..., 18:]], axis=-1)
+
+
+def ant_skill_position(state: State) -> jax.Array:
+    """``float[2]``: the torso's (x, y), whose velocity the skills are rewarded for."""
+    return state.pipeline_state.qpos[:2]
+
+
+def ant_skill_reward(state: State, next_state: State, action: jax.Array, velocity: jax.Array,
+                     axis: jax.Array) -> jax.Array:
+    """Eq. 8: ``v·axis + c_h · I(healthy) − c_a Σ a² − c_f Σ clip(f_contact, ±1)²``.
+
+    Brax's ant reward with the forward velocity replaced by the velocity along
+    ``axis``. ``f_contact`` is ``cfrc_ext`` (env built with ``contact_forces=True``;
+    otherwise it reads 0). A step that ends the episode (unhealthy or NaN) gets no
+    healthy reward.
+
+    Args:
+        state, next_state: the states before and after the step.
+        action: float[8], the action taken (clipped to ±1 as the env applies it).
+        velocity: float[2], planar torso velocity over the step (m/s).
+        axis: float[2], the world-frame unit vector to move along (or 0).
+
+    Returns:
+        float32[].
+    """
+    del state
+    a = jnp.clip(action, -1.0, 1.0)
+    force = jnp.clip(next_state.pipeline_state.cfrc_ext, -1.0, 1.0)
+    reward = (jnp.sum(velocity * axis) + HEALTHY_REWARD * (1.0 - next_state.done)
+              - CTRL_COST * jnp.sum(a**2) - CONTACT_COST * jnp.sum(force**2))
+    return jnp.where(jnp.isfinite(reward), reward, 0.0).astype(jnp.float32)
+
+
+ANT_SKILLS = SkillSpec(
+    checkpoint="ant_primitives",
+    train_overrides=frozen(maze=False, contact_forces=True),
+    sensors=ant_skill_sensors,
+    sensor_size=SENSOR_SIZE,
+    planar_position=ant_skill_position,
+    reward=ant_skill_reward,
+    episode_length=1000,
+    ppo=frozen(num_envs=4096, rollout_len=16, total_steps=50_000_000, epochs=4,
+               minibatches=16, gamma=0.97, gae_lambda=0.95, clip_eps=0.2, ent_coef=0.01,
+               vf_coef=0.5, lr=3e-4, lr_schedule="linear", max_grad_norm=1.0,
+               policy_hidden=(256, 256), value_hidden=(256, 256), activation="silu",
+               init_log_std=-0.5),
+)
+"""The Ant's primitive skills (App. G.2, Eq. 8), trained on the open floor."""

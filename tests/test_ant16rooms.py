@@ -1,0 +1,197 @@
+"""Ant16Rooms: maze geometry, the Brax ant model, reset noise, labels, walls that block, done.
+
+All physics runs through one compiled, vmapped scan (`physics` fixture): MJX's
+Ant step takes ~20 s to compile on a CPU.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+
+from envs_mjx import ant16rooms as A
+from envs_mjx.ant16rooms import Ant16Rooms, Ant16RoomsConfig
+
+STEPS = 120
+
+
+@pytest.fixture(scope="module")
+def env() -> Ant16Rooms:
+    return Ant16Rooms()
+
+
+# ----------------------------------------------------------------------------- geometry
+def test_geometry():
+    walls, obstacles = A.wall_boxes(), A.obstacle_boxes()
+    assert walls.shape == (66, 4) and obstacles.shape == (2, 4)
+    np.testing.assert_allclose(obstacles, [[0, 9, 1, 1], [27, 18, 1, 1]])
+    centres = A.room_centres()
+    assert centres.shape == (16, 2) and A.PROPOSITIONS[4 * 2 + 3] == "room_2_3"
+    np.testing.assert_allclose(centres[4 * 2 + 3], [27, 18])
+    # walls 1 thick on the lines -4, 5, 14, 23, 32; doors 4 wide at 9k ± 2 in inner walls
+    for line in A.WALL_LINES:
+        on_line = walls[(walls[:, 0] == line) & (walls[:, 2] == 0.5)]
+        assert len(on_line) in (5, 9)  # inner walls: 5 pieces around 4 doors; outer: 9
+    inner = np.array([5.0, 14.0, 23.0])
+    door_centres = np.stack(np.meshgrid(inner, 9.0 * np.arange(4)), -1).reshape(-1, 2)
+    for xy in (door_centres, door_centres[:, ::-1]):
+        assert not A.inside_boxes(xy, margin=1.9).any()       # 2 to each door post
+        assert A.inside_boxes(xy, margin=2.01).all()
+    solid = np.stack([np.full(4, 5.0), 9.0 * np.arange(4) + 3.0], -1)  # beside each door
+    assert A.inside_boxes(solid).all() and A.inside_boxes(solid[:, ::-1]).all()
+    outer = np.asarray([[-4.0, 0.0], [32.0, 9.0], [0.0, -4.0], [18.0, 32.0]])
+    assert A.inside_boxes(outer).all()
+    free = centres[[i for i in range(16) if i not in (4, 11)]]
+    assert not A.inside_boxes(free, margin=3.4).any()
+    assert A.inside_boxes(centres[[4, 11]]).all()
+    assert set(A.maze_layout()) == {"walls", "obstacles", "rooms"}
+
+
+def test_model_is_brax_ant(env):
+    ours, brax = env.mj_model, A.brax_ant_model()
+    assert (ours.nq, ours.nv, ours.nu) == (brax.nq, brax.nv, brax.nu) == (15, 14, 8)
+    for field in ("body_mass", "body_inertia", "body_pos"):
+        np.testing.assert_allclose(getattr(ours, field)[1:], getattr(brax, field)[1:], rtol=1e-6)
+    for field in ("jnt_range", "dof_damping", "dof_armature"):
+        np.testing.assert_allclose(getattr(ours, field), getattr(brax, field), rtol=1e-6)
+    np.testing.assert_allclose(ours.actuator_gear, brax.actuator_gear)
+    np.testing.assert_array_equal(ours.actuator_trnid, brax.actuator_trnid)
+    np.testing.assert_allclose(A.INIT_QPOS, brax.numeric("init_qpos").data, atol=1e-7)
+    assert ours.opt.timestep == brax.opt.timestep == 0.01
+    assert ours.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_EULERDAMP
+
+
+def test_config_and_api(env):
+    assert A.default_config() == Ant16RoomsConfig()
+    assert env.propositions == A.PROPOSITIONS and len(env.propositions) == 16
+    assert env.observation_size == 29 and env.action_size == 8 and env.backend == "mjx"
+    assert env.dt == pytest.approx(0.05) and env.goal_dim == 24
+    assert jax.eval_shape(env.reset, jax.random.PRNGKey(0)).obs.shape == (29,)
+    with pytest.raises(ValueError):
+        Ant16RoomsConfig(colliders="legs")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        env.config.maze = False  # type: ignore[misc]
+    boxes = mujoco.mjtGeom.mjGEOM_BOX
+    assert (env.mj_model.geom_type == boxes).sum() == 68
+    assert (Ant16Rooms(maze=False).mj_model.geom_type == boxes).sum() == 0
+
+
+def test_broad_phase_keeps_every_touching_box(env):
+    """MJX checks only the `max_geom_pairs` torso-box pairs whose bounding spheres are
+    nearest: exact while no more boxes' bounding spheres reach the torso's anywhere."""
+    m = env.mj_model
+    box = m.geom_type == mujoco.mjtGeom.mjGEOM_BOX
+    torso = m.geom("torso_geom").id
+    xs = np.arange(-4.5, 32.5, 0.1)
+    xy = np.stack(np.meshgrid(xs, xs), -1).reshape(-1, 2)
+    xy = xy[~A.inside_boxes(xy, margin=0.25)]
+    gap = (np.linalg.norm(xy[:, None] - m.geom_pos[box][:, :2], axis=-1)
+           - m.geom_rbound[box] - m.geom_rbound[torso])
+    assert (gap <= 0).sum(axis=1).max() <= env.config.max_geom_pairs
+
+
+# ----------------------------------------------------------------------------- resets, labels
+def test_reset_noise_within_bounds(env):
+    states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), 512))
+    qpos, qvel = np.asarray(states.pipeline_state.qpos), np.asarray(states.pipeline_state.qvel)
+    assert np.abs(qpos[:, :2]).max() <= 0.1 and np.abs(qpos[:, :2]).max() > 0.09
+    assert np.abs(qpos[:, [2, *range(7, 15)]] - A.INIT_QPOS[[2, *range(7, 15)]]).max() <= 0.1
+    np.testing.assert_allclose(np.linalg.norm(qpos[:, 3:7], axis=1), 1.0, rtol=1e-5)
+    assert 0.09 < qvel.std() < 0.11 and abs(qvel.mean()) < 0.01
+    obs = np.asarray(states.obs)
+    np.testing.assert_allclose(obs[:, :2], qpos[:, :2] / 9.0, rtol=1e-6)
+    np.testing.assert_allclose(obs[:, 2:], np.concatenate([qpos[:, 2:], qvel], 1), rtol=1e-6)
+    assert states.done.sum() == 0 and states.reward.sum() == 0
+
+
+def test_labels_at_room_centres_only(env):
+    centres = A.room_centres()
+
+    @jax.jit
+    def labels(xy):
+        return jax.vmap(lambda p: env.labels(env.reset_to(None, p)))(xy)
+
+    np.testing.assert_array_equal(np.asarray(labels(jnp.asarray(centres))), np.eye(16, dtype=bool))
+    angle = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+    ring = np.stack([np.cos(angle), np.sin(angle)], 1)
+    np.testing.assert_array_equal(np.asarray(labels(jnp.asarray(centres + 0.95 * ring))),
+                                  np.eye(16, dtype=bool))
+    assert not np.asarray(labels(jnp.asarray(centres + 1.05 * ring))).any()
+    assert not np.asarray(labels(jnp.asarray([[4.5, 4.5], [20.0, 3.0], [-3.0, 30.0]]))).any()
+
+
+# ----------------------------------------------------------------------------- physics
+# (start x, y), constant force (x, y, z) on the torso in units of the ant's weight (the
+# lift makes the feet slide instead of tipping the ant over), what it tests
+CASES = (
+    ((2.0, 3.0), (1.0, 0.0, 0.8)),    # 0: into the wall x = 5 beside the door (face at 4.5)
+    ((2.0, 0.0), (1.0, 0.0, 0.8)),    # 1: through the door at y = 0 into room (0, 1)
+    ((0.0, 6.0), (0.0, 1.0, 0.8)),    # 2: into the obstacle of room (1, 0) from below (face 8)
+    ((2.0, 9.0), (-1.0, 0.0, 0.8)),   # 3: into the same obstacle from the right (face x = 1)
+    ((-1.0, 0.0), (-1.0, 0.0, 0.8)),  # 4: into the outer wall x = -4 (face at -3.5)
+    ((0.0, 0.0), (0.0, 0.0, 0.0)),    # 5: idle
+    ((0.0, 0.0), (0.0, 0.0, 0.0)),    # 6: starts at z = 1.5: unhealthy
+    ((0.0, 0.0), (0.0, 0.0, 0.0)),    # 7: starts with NaN velocities
+)
+
+
+@pytest.fixture(scope="module")
+def physics(env):
+    """Trajectories of `CASES` under a constant force on the torso and zero actions:
+    ``(qpos [8, T, 15], done [8, T], final obs [8, 29])``, one jit of the vmapped step."""
+    weight = float(env.mj_model.body_subtreemass[1] * 9.81)
+    xy = jnp.asarray([c[0] for c in CASES], jnp.float32)
+    force = jnp.asarray([c[1] for c in CASES], jnp.float32) * weight
+    states = jax.vmap(env.reset_to, (None, 0))(None, xy)
+    data = states.pipeline_state
+    qpos = data.qpos.at[6, 2].set(1.5)
+    qvel = data.qvel.at[7].set(jnp.nan)
+    xfrc = data.xfrc_applied.at[:, 1, :3].set(force)
+    states = states.replace(pipeline_state=data.replace(qpos=qpos, qvel=qvel, xfrc_applied=xfrc))
+
+    @jax.jit
+    def run(s):
+        def body(s, _):
+            s = jax.vmap(env.step)(s, jnp.zeros((len(CASES), 8)))
+            return s, (s.pipeline_state.qpos, s.done)
+        final, (q, d) = jax.lax.scan(body, s, None, length=STEPS)
+        return q.swapaxes(0, 1), d.swapaxes(0, 1), final.obs
+
+    return jax.device_get(run(states))
+
+
+def _until_done(qpos, done):
+    """qpos of the steps before the first done (the episode's part)."""
+    end = int(np.argmax(done)) if done.any() else len(done)
+    return qpos[:end]
+
+
+def test_walls_and_obstacles_block_the_torso(physics):
+    qpos, done, _ = physics
+    r = 0.25 - 0.03  # torso radius less the soft contact's transient penetration
+    for case, axis, face, sign in ((0, 0, 4.5, 1), (2, 1, 8.0, 1), (3, 0, 1.0, -1),
+                                   (4, 0, -3.5, -1)):
+        q = _until_done(qpos[case], done[case])
+        assert len(q) == STEPS, f"case {case} fell over"
+        reach = sign * q[:, axis]
+        assert reach.max() <= sign * face - r, (case, reach.max())
+        assert reach[-1] >= sign * face - 0.25 - 0.05, (case, reach[-1])  # pressed against it
+
+
+def test_door_lets_the_torso_through(physics):
+    qpos, done, _ = physics
+    q = _until_done(qpos[1], done[1])
+    assert q[:, 0].max() > 6.0 and np.abs(q[:, 1]).max() < 1.0
+
+
+def test_idle_unhealthy_and_nan(physics):
+    qpos, done, obs = physics
+    assert not done[5].any() and np.isfinite(qpos[5]).all()
+    assert np.abs(qpos[5, -1, :2]).max() < 0.2 and 0.2 < qpos[5, -1, 2] < 1.0
+    assert done[6, 0] == 1.0                        # z = 1.5 after the first step
+    assert done[7].all() and np.all(obs[7] == 0.0)  # NaN physics: done, obs zeroed
