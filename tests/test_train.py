@@ -138,3 +138,22 @@ def test_progress_fn_sees_every_update_and_logdir_gets_tensorboard_scalars(tmp_p
     assert [s for s, _ in seen] == [64, 128, 192]
     assert {"success_rate", "loss/total", "loss/entropy", "sps"} <= set(seen[0][1])
     assert any(p.name.startswith("events.out.tfevents") for p in (tmp_path / "tb").iterdir())
+
+
+def test_gcsl_pipeline_end_to_end_on_letters(tmp_path):
+    overrides = ["algorithm=gcsl", "gcsl.num_envs=8", "gcsl.horizon=32", "gcsl.total_steps=512",
+                 "gcsl.buffer_size=2048", "gcsl.minibatch_size=64",
+                 "gcsl.goal_value_minibatch_size=32", "gcsl.policy_hidden=16",
+                 "gcsl.value_hidden=16", "gcsl.q_hidden=16", "gcsl.goal_value_hidden=16",
+                 "goal_value.length=32", "eval.num_envs=16", "checkpoint_every=1"]
+    path = train_goal_conditioned("letters", overrides=overrides, out_dir=tmp_path,
+                                  progress=False)
+    ckpt = ck.load_checkpoint(path)
+    assert set(ckpt.params) == {"policy", "value", "q", "goal_value"}
+    meta = ckpt.metadata
+    assert meta["training"]["algorithm"] == "gcsl" and meta["training"]["env_steps"] == 512
+    assert meta["versions"]["git_commit"] == "unknown" or len(meta["versions"]["git_commit"]) == 40
+    from gcrl_ltl.agent import LTLAgent
+
+    result = LTLAgent.load(str(path)).run("F a", episodes=4, seed=0)
+    assert result.success.shape == (4,)

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from gcrl_ltl import validation as V
+from gcrl_ltl.gcsl import GCSLConfig
 from gcrl_ltl.goal_value_train import GoalValueConfig
 from gcrl_ltl.ppo import PPOConfig
 
@@ -60,8 +61,14 @@ class TrainConfig:
 
     env: EnvConfig = field(default_factory=EnvConfig)
     """The environment."""
+    algorithm: str = "ppo"
+    """How the goal-conditioned agent learns: ``"ppo"`` (goal-conditioned PPO with a Q
+    head, Alg. 1; then the 𝒱 regression ``goal_value``) or ``"gcsl"`` (GCSL with the goal
+    graph, Alg. 2, which trains 𝒱 with the policy)."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     """Goal-conditioned PPO (+ Q head)."""
+    gcsl: GCSLConfig = field(default_factory=GCSLConfig)
+    """Goal-conditioned supervised learning (Alg. 2)."""
     goal_value: GoalValueConfig = field(default_factory=GoalValueConfig)
     """Regression of the goal-value function."""
     eval: EvalConfig = field(default_factory=EvalConfig)
@@ -146,7 +153,23 @@ def _rules() -> dict[str, V.Rule]:
     for k in ("lr", "num_envs", "length", "samples_per_round", "epochs", "minibatch_size",
               "max_grad_norm"):
         rules[f"goal_value.{k}"] = pos
+    for k in ("num_envs", "horizon", "total_steps", "buffer_size", "epochs", "minibatch_size",
+              "lr", "goal_value_lr", "goal_value_minibatch_size", "max_grad_norm"):
+        rules[f"gcsl.{k}"] = pos
+    rules.update({
+        "algorithm": V.one_of("ppo", "gcsl"),
+        "gcsl.gamma": V.unit_interval(open_low=True), "gcsl.graph_budget": unit,
+        "gcsl.j0_fraction": unit, "gcsl.censor_horizon": V.at_least(0),
+        "gcsl.seed": V.at_least(0), "gcsl.activation": V.one_of(*ACTIVATIONS),
+        **{f"gcsl.{k}": V.widths() for k in ("policy_hidden", "value_hidden", "q_hidden",
+                                              "goal_value_hidden")},
+    })
     return rules
+
+
+def learner(cfg: TrainConfig) -> PPOConfig | GCSLConfig:
+    """The config section of the algorithm that trains the agent (γ, activation, seed)."""
+    return cfg.gcsl if cfg.algorithm == "gcsl" else cfg.ppo
 
 
 def validate(cfg: TrainConfig) -> TrainConfig:
@@ -159,6 +182,9 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     import envs_mjx
 
     V.check_dataclass(cfg, _rules())
+    if cfg.algorithm == "gcsl" and cfg.gcsl.horizon > cfg.env.episode_length:
+        raise V.ConfigError(f"gcsl.horizon = {cfg.gcsl.horizon}: must be at most "
+                            f"env.episode_length = {cfg.env.episode_length}")
     p = cfg.ppo
     if p.minibatches > p.steps_per_update:
         raise V.ConfigError(f"ppo.minibatches = {p.minibatches}: must be at most "

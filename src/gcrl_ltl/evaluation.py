@@ -5,7 +5,12 @@
   and the sampling policy; success rate, steps to the goal, and how well ``V(s_0, g)``
   predicts the sampling policy's discounted return.
 - :func:`goal_value_sanity`: on goal-chasing trajectories, 𝒱(s_0, g_from, g_to) against
-  the empirical discounted return of going from ``g_from`` (just reached) to the next goal.
+  the empirical discounted return of going from ``g_from`` (just reached) to the next goal,
+  and :func:`goal_value_calibration`.
+- :func:`goal_value_calibration`: the agent (acting by its own rule) chases random goal
+  sequences; for every leg to ``g_i`` followed by a leg to ``g_j``, 𝒱(s, g_i, g_j) at the
+  state ``s`` where the leg to ``g_i`` starts against the measured return of the leg to
+  ``g_j``: the calibration the planner relies on.
 """
 
 from __future__ import annotations
@@ -16,10 +21,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from gcrl_ltl.goal_value_train import collect_goal_value_data
+from gcrl_ltl.config import learner
+from gcrl_ltl.goal_value_train import (
+    collect_goal_value_data,
+    find_legs,
+    leg_samples,
+    rule_act_fn,
+)
 from gcrl_ltl.networks import ActorCritic, act, critic
+from gcrl_ltl.nn import apply as nn_apply
 from gcrl_ltl.rollout import split_done
-from gcrl_ltl.values import goal_value, value_all_goals
+from gcrl_ltl.values import GoalValueSpec, goal_value, goal_value_query, value_all_goals
 
 RULES = ("policy_mode", "q_argmax", "policy_sample")
 
@@ -49,7 +61,7 @@ def evaluate_goal_reaching(env: Any, nets: ActorCritic, params: dict[str, Any],
                            cfg: Any) -> dict[str, Any]:
     """Single-goal success under :data:`RULES` (``cfg.eval``: episodes, seed)."""
     n, length = cfg.eval.num_envs, cfg.env.episode_length
-    gamma = cfg.ppo.gamma
+    gamma = learner(cfg).gamma
 
     def choose(rule, rng, obs):
         if rule == "q_argmax":
@@ -99,7 +111,7 @@ def goal_value_sanity(env_resample: Any, nets: ActorCritic, params: dict[str, An
     before the end). Reports their correlation, the mean absolute error, and the same
     for the critic at the reaching state, ``V(s_{t+1}, g_to)`` (𝒱's regression target).
     """
-    gamma, activation = cfg.ppo.gamma, cfg.ppo.activation
+    gamma, activation = learner(cfg).gamma, learner(cfg).activation
     goal_vectors = env_resample.goal_vectors
     length = cfg.goal_value.length
 
@@ -137,3 +149,70 @@ def goal_value_sanity(env_resample: Any, nets: ActorCritic, params: dict[str, An
             "goal_value_vs_critic_mae": round(float(np.abs(gv - np.clip(v_at, 0, 1)).mean()), 4),
             "goal_value_mean": round(float(gv.mean()), 4),
             "return_mean": round(float(ret.mean()), 4)}
+
+
+def _fit(pred: np.ndarray, ret: np.ndarray) -> dict[str, float]:
+    return {"corr": round(_corr(pred, ret), 4), "mae": round(float(np.abs(pred - ret).mean()), 4),
+            "mean": round(float(pred.mean()), 4), "return_mean": round(float(ret.mean()), 4),
+            "pairs": int(len(ret))}
+
+
+def goal_value_calibration(env_resample: Any, params: dict[str, Any], spec: GoalValueSpec,
+                           rule: str, gamma: float, activation: str = "relu",
+                           num_envs: int = 256, length: int = 75,
+                           seed: int = 2025) -> dict[str, Any]:
+    """𝒱 against the returns the agent measures, leg by leg (module docstring).
+
+    The agent acts by ``rule`` (``q_argmax`` / ``policy_mode``, deterministic, as the
+    LTL agent; ``sample`` for the PPO policy) in ``num_envs`` resample-mode episodes of
+    ``length`` steps from fresh resets.
+
+    Returns:
+        ``{"rule", "goal_value", "goal_value_from_start", "critic_at_arrival",
+        "first_step_critic"[, "first_step_goal_value"]}``: each ``{"corr", "mae",
+        "mean", "return_mean", "pairs"}``. ``goal_value`` is 𝒱(s, g_i, g_j) at every
+        leg start ``s`` (an episode's first state, or the state where the previous
+        goal was reached: where a replanning agent queries it) against the return of
+        the leg to ``g_j`` after the one to ``g_i``; ``goal_value_from_start`` only
+        at episodes' first states; ``critic_at_arrival`` is ``V(s', g_j)`` at the state
+        ``s'`` where ``g_i`` is reached (Eq. 5's target); ``first_step_*`` compare the
+        critic ``V(s, g_i)`` (and 𝒱(s, -1, g_i)) with the return of the leg to ``g_i``.
+    """
+    goal_vectors = jnp.asarray(env_resample.goal_vectors)
+    act_fn = rule_act_fn(rule, lambda p, rng, obs: act_policy(p, rng, obs), activation)
+
+    def value_all(p, base_obs):
+        return value_all_goals(p["value"], base_obs, goal_vectors, activation)
+
+    def act_policy(p, rng, obs):  # the PPO policy's samples (categorical logits)
+        logits = jnp.asarray(nn_apply(p["policy"], obs, activation))
+        return jax.random.categorical(rng, logits).astype(jnp.int32)
+
+    data = jax.device_get(jax.jit(
+        lambda rng: collect_goal_value_data(env_resample, act_fn, value_all, params, rng,
+                                            num_envs, length))(jax.random.key(seed)))
+    legs = find_legs(data.reward, data.goal)
+    ls = leg_samples(legs, length, gamma, np.random.default_rng(seed), states_per_leg=1,
+                     from_here=True)
+    pair, here = ls.g_from >= 0, ls.g_from < 0
+    base = jnp.asarray(data.base_obs[ls.t, ls.n])
+    gv = np.asarray(jax.jit(lambda b, f, t: goal_value_query(
+        params["goal_value"], b, f, t, goal_vectors, activation, spec))(
+        base[pair], jnp.asarray(ls.g_from[pair]), jnp.asarray(ls.g_to[pair])))
+    gv = np.clip(gv, 0.0, 1.0)
+    from_start = ls.t[pair] == 0
+    out: dict[str, Any] = {"rule": rule, "episodes": num_envs, "length": length, "seed": seed,
+                           "goal_value": _fit(gv, ls.ret[pair]),
+                           "goal_value_from_start": _fit(gv[from_start],
+                                                         ls.ret[pair][from_start])}
+    v_arr = np.clip(data.values[ls.arrival[pair], ls.n[pair], ls.g_to[pair]], 0.0, 1.0)
+    out["critic_at_arrival"] = _fit(v_arr, ls.ret[pair])
+    v_first = np.clip(data.values[ls.t[here], ls.n[here], ls.g_to[here]], 0.0, 1.0)
+    out["first_step_critic"] = _fit(v_first, ls.ret[here])
+    if spec.input != "concat":
+        gv_here = np.asarray(goal_value_query(params["goal_value"], base[here],
+                                              jnp.asarray(ls.g_from[here]),
+                                              jnp.asarray(ls.g_to[here]), goal_vectors,
+                                              activation, spec))
+        out["first_step_goal_value"] = _fit(np.clip(gv_here, 0.0, 1.0), ls.ret[here])
+    return out

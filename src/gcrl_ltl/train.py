@@ -113,7 +113,7 @@ def run_updates(
     trainer: Any, num_updates: int, steps_per_update: int, cfg: C.TrainConfig,
     key: jax.Array, state_path: Path | None = None, resume: bool = False,
     progress: bool = True, stop_after: int | None = None,
-    progress_fn: ProgressFn | None = None,
+    progress_fn: ProgressFn | None = None, keep_last_good: bool = True,
 ) -> tuple[Any, dict[str, Any]]:
     """The Python loop around a jitted ``trainer.update`` (PPO or GCSL).
 
@@ -130,6 +130,9 @@ def run_updates(
         steps_per_update: env steps per update.
         cfg: the whole configuration (saved with the state, checked on resume).
         key: PRNG key of ``trainer.init``.
+        keep_last_good: keep the state before each update in memory, so that a
+            diverging update saves it; False for trainers that donate their state (the
+            last periodic save is then the last good state).
 
     Returns:
         ``(state, log)``.
@@ -154,18 +157,19 @@ def run_updates(
             ck.save_pytree(state_path, ts, {"kind": "train_state", "config": C.to_dict(cfg),
                                             "updates": u, "log": log})
 
-    t_last = time.perf_counter()
+    t_last, saved = time.perf_counter(), start
     for u in range(start, end):
-        good = ts
+        good = ts if keep_last_good else None
         ts, m = trainer.update(ts)
         bad = first_non_finite(m.loss)
         if bad is not None:
-            ts = good
-            save(u)
+            if good is not None:
+                ts, saved = good, u
+                save(u)
             raise TrainingDivergedError(
                 f"update {u + 1}: {bad} is not finite; training stopped"
-                + (f", the training state of update {u} is kept in {ck.paths(state_path)[0]}"
-                   if state_path is not None else ""))
+                + (f", the training state of update {saved} is kept in "
+                   f"{ck.paths(state_path)[0]}" if state_path is not None else ""))
         if (u + 1) % curve_every == 0 or u + 1 == end or bar is not None or progress_fn:
             m = jax.device_get(m)
             now = time.perf_counter()
@@ -186,11 +190,32 @@ def run_updates(
                                 ent=f"{float(m.loss.entropy):.2f}")
         if (u + 1) % cfg.checkpoint_every == 0 or u + 1 == end:
             save(u + 1)
+            saved = u + 1
     if bar is not None:
         bar.close()
     log["updates"] = int(ts.update)
     log["env_steps"] = int(ts.update) * steps_per_update
     return ts, log
+
+
+def run_gcsl(env: Any, cfg: C.TrainConfig, state_path: Path | None = None,
+             resume: bool = False, progress: bool = True, stop_after: int | None = None,
+             progress_fn: ProgressFn | None = None):
+    """Train with GCSL (Alg. 2, :mod:`gcrl_ltl.gcsl`) on a resample-mode goal env.
+
+    Returns:
+        ``(trainer, state, log)`` as :func:`run_ppo`; ``state.params`` holds the policy,
+        critic, Q head and 𝒱.
+    """
+    from gcrl_ltl.gcsl import make_gcsl_trainer
+
+    trainer = make_gcsl_trainer(env, cfg.gcsl)
+    # the update donates its state (the replay buffer is large): no copy is kept, so a
+    # diverging run keeps the last periodic save
+    ts, log = run_updates(trainer, cfg.gcsl.num_updates, cfg.gcsl.steps_per_update, cfg,
+                          jax.random.key(cfg.gcsl.seed), state_path, resume, progress,
+                          stop_after, progress_fn, keep_last_good=False)
+    return trainer, ts, log
 
 
 def _both(first: ProgressFn | None, second: ProgressFn) -> ProgressFn:
@@ -299,12 +324,7 @@ def run_goal_value(env_resample: Any, trainer: Trainer, params: dict[str, Any],
 
 
 def versions() -> dict[str, str]:
-    """Versions of Python, JAX, NumPy, the project, and the git commit (if any)."""
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                                cwd=Path(__file__).parent, check=False).stdout.strip()
-    except OSError:
-        commit = ""
+    """Versions of Python, JAX, NumPy, MuJoCo, the project, and its source revision."""
     from importlib.metadata import PackageNotFoundError, version
 
     def installed(name: str) -> str:
@@ -315,7 +335,32 @@ def versions() -> dict[str, str]:
 
     return {"python": platform.python_version(), "jax": jax.__version__,
             "jaxlib": installed("jaxlib"), "numpy": np.__version__,
-            "gcrl_ltl": installed("gcrl-ltl"), "git_commit": commit or "unknown"}
+            "mujoco": installed("mujoco"), "mujoco_mjx": installed("mujoco-mjx"),
+            "brax": installed("brax"), "gcrl_ltl": installed("gcrl-ltl"),
+            **source_revision()}
+
+
+def source_revision() -> dict[str, str]:
+    """``git_commit`` (40 hex digits, or ``"unknown"`` outside a git checkout) and
+    ``source_state``: ``"clean"``, or ``"uncommitted changes <sha256 of git diff HEAD>"``."""
+    import hashlib
+
+    def git(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run(["git", *args], capture_output=True, text=True,
+                              cwd=Path(__file__).parent, check=False)
+
+    try:
+        head = git("rev-parse", "HEAD")
+        commit = head.stdout.strip()
+        if head.returncode != 0 or len(commit) != 40:
+            return {"git_commit": "unknown", "source_state": "not a git checkout"}
+        dirty = git("status", "--porcelain", "--untracked-files=no").stdout.strip()
+        diff = git("diff", "HEAD").stdout
+    except OSError:
+        return {"git_commit": "unknown", "source_state": "git not available"}
+    state = (f"uncommitted changes {hashlib.sha256(diff.encode()).hexdigest()[:16]}"
+             if dirty else "clean")
+    return {"git_commit": commit, "source_state": state}
 
 
 def train_goal_conditioned(
@@ -363,16 +408,32 @@ def train_goal_conditioned(
         V.check_writable_dir("--logdir", logdir)
         progress_fn = _both(progress_fn, tensorboard_logger(logdir))
     env = build_env(cfg.env)
-    trainer, ts, ppo_log = run_ppo(env, cfg, state_path, resume, progress, stop_after,
+    if cfg.algorithm == "gcsl":
+        env_resample = build_env(cfg.env, on_reach="resample")
+        trainer, ts, log = run_gcsl(env_resample, cfg, state_path, resume, progress,
+                                    stop_after, progress_fn)
+        if log["updates"] < cfg.gcsl.num_updates:
+            return ck.paths(state_path)[0]
+        params = dict(ts.params)
+        timing = {"gcsl_wall_time_s": round(log["wall_time_s"], 1)}
+        how = ("goal-conditioned supervised learning with the goal graph (Alg. 2): hindsight-"
+               "relabelled maximum likelihood for the policy, hindsight returns for V and Q, "
+               "and the goal-value function regressed with it (Eq. 5)")
+    else:
+        trainer, ts, log = run_ppo(env, cfg, state_path, resume, progress, stop_after,
                                    progress_fn=progress_fn)
-    if ppo_log["updates"] < cfg.ppo.num_updates:
-        return ck.paths(state_path)[0]
-
-    env_resample = build_env(cfg.env, on_reach="resample")
-    gv_params, gv_log = run_goal_value(env_resample, trainer, ts.params, cfg, progress)
-    params = {"policy": ts.params["policy"], "value": ts.params["value"],
-              "q": ts.params["q"], "goal_value": gv_params}
-    evaluation = evaluate_goal_reaching(env, trainer.nets, ts.params, cfg)
+        if log["updates"] < cfg.ppo.num_updates:
+            return ck.paths(state_path)[0]
+        env_resample = build_env(cfg.env, on_reach="resample")
+        gv_params, gv_log = run_goal_value(env_resample, trainer, ts.params, cfg, progress)
+        params = {"policy": ts.params["policy"], "value": ts.params["value"],
+                  "q": ts.params["q"], "goal_value": gv_params}
+        timing = {"ppo_wall_time_s": round(log["wall_time_s"], 1),
+                  "goal_value_wall_time_s": round(gv_log["wall_time_s"], 1),
+                  "goal_value_losses": gv_log["losses"]}
+        how = ("goal-conditioned PPO with a Q head (Alg. 1), then regression of the "
+               "goal-value function on goal-chasing trajectories (Eq. 5)")
+    evaluation = evaluate_goal_reaching(env, trainer.nets, params, cfg)
     evaluation["goal_value"] = goal_value_sanity(env_resample, trainer.nets, params, cfg)
     device = jax.devices()[0]
     meta = {
@@ -383,7 +444,7 @@ def train_goal_conditioned(
         "goal_seed": cfg.env.goal_seed,
         **ck.env_metadata(env),
         "discrete": cfg.env.discrete,
-        "activation": cfg.ppo.activation,
+        "activation": C.learner(cfg).activation,
         "networks": {k: [int(layer["w"].shape[0]) for layer in v] + [int(v[-1]["w"].shape[1])]
                      for k, v in params.items()},
         "config": C.to_dict(cfg),
@@ -391,15 +452,12 @@ def train_goal_conditioned(
             "command": " ".join(["gcrl-ltl train", env_name,
                                  *([f"--preset {preset}"] if preset else []),
                                  *(f"--set {o}" for o in overrides)]),
-            "how": "goal-conditioned PPO with a Q head (Alg. 1), then regression of the "
-                   "goal-value function on goal-chasing trajectories (Eq. 5)",
-            "env_steps": ppo_log["env_steps"], "updates": ppo_log["updates"],
-            "ppo_wall_time_s": round(ppo_log["wall_time_s"], 1),
-            "goal_value_wall_time_s": round(gv_log["wall_time_s"], 1),
+            "algorithm": cfg.algorithm, "how": how,
+            "env_steps": log["env_steps"], "updates": log["updates"], **timing,
             "total_wall_time_s": round(time.perf_counter() - t_start, 1),
-            "resumed": bool(resume), "seed": cfg.ppo.seed,
+            "resumed": bool(resume), "seed": C.learner(cfg).seed,
             "device": f"{device.platform}:{device.device_kind} x{jax.device_count()}",
-            "curve": ppo_log["curve"], "goal_value_losses": gv_log["losses"],
+            "curve": log["curve"],
         },
         "evaluation": evaluation,
         "versions": versions(),
