@@ -17,6 +17,9 @@ For a batch of episodes (paper Sec. 3.2):
    (:mod:`gcrl_ltl.reach_avoid`); cycles repeat forever;
 3. with ``replan_every=h`` the rollout stops every h steps and each episode is
    replanned from its current G_B node with the values at its current state;
+   with ``replan_on_progress=True`` an episode is replanned right after each
+   sub-goal it completes (checked every step, or every h steps), the paper's
+   replanning from the current state;
 4. every label trace is judged by :class:`planner.monitor.Monitor` (conjunct by
    conjunct for conjunctions too large for one automaton, :mod:`planner.conjunctions`) — success is
    the formula's verdict on the trajectory (LTL3 satisfied, or not violated and
@@ -37,6 +40,7 @@ import numpy as np
 from gcrl_ltl import agent_envs, plan_arrays
 from gcrl_ltl.reach_avoid import reach_avoid
 from gcrl_ltl.values import (
+    GoalValueSpec,
     goal_value_table,
     policy_log_probs_all_goals,
     q_all_goals,
@@ -99,16 +103,20 @@ class LTLAgent:
         params: ``{"policy", "value", "q", "goal_value"}`` network parameters.
         goal_vectors: ``[P, G]`` goal representation the networks were trained with.
         activation: hidden activation of the networks.
+        goal_value_spec: what 𝒱 reads and where the first step's values come from
+            (checkpoint metadata ``goal_value_input``; default the paper's 𝒱).
     """
 
     def __init__(self, setup: agent_envs.AgentEnv, params: dict[str, Any],
-                 goal_vectors: jax.Array, activation: str = "relu") -> None:
+                 goal_vectors: jax.Array, activation: str = "relu",
+                 goal_value_spec: GoalValueSpec | None = None) -> None:
         self.setup = setup
         self.env = setup.env
         self.props = tuple(self.env.propositions)
         self.params = params
         self.goal_vectors = jnp.asarray(goal_vectors)
         self.activation = activation
+        self.goal_value_spec = goal_value_spec or GoalValueSpec()
         self._table = jax.jit(self._values_table)
         self._chunks: dict[int, Any] = {}
 
@@ -117,7 +125,8 @@ class LTLAgent:
         """Build an agent from a checkpoint: a shipped name (``"letters"``) or a path."""
         ckpt, setup = agent_envs.load(name_or_path, **env_overrides)
         return cls(setup, ckpt.params, ckpt.goal_vectors,
-                   ckpt.metadata.get("activation", "relu"))
+                   ckpt.metadata.get("activation", "relu"),
+                   GoalValueSpec.from_dict(ckpt.metadata.get("goal_value_input")))
 
     # ------------------------------------------------------------------ planning
     def planner(self, formula: str) -> Planner | ConjunctionPlanner:
@@ -136,19 +145,23 @@ class LTLAgent:
 
     def _values_table(self, obs: jax.Array) -> jax.Array:
         return goal_value_table(self.params["value"], self.params["goal_value"], obs,
-                                self.goal_vectors, self.activation)
+                                self.goal_vectors, self.activation, spec=self.goal_value_spec)
 
     def make_plans(self, formulas: Sequence[str], obs: jax.Array, *, random_path: bool = False,
                    rng: np.random.Generator | None = None,
-                   start_nodes: Sequence[int] | None = None) -> list[Plan | None]:
+                   start_nodes: Sequence[int] | None = None,
+                   only: np.ndarray | None = None) -> list[Plan | None]:
         """Plan each episode at its state ``obs[i]`` (one batched value query for all).
 
         With ``start_nodes`` (replanning) an episode whose node has no executable
-        lasso left gets ``None``.
+        lasso left gets ``None``; so does every episode outside ``only`` (bool ``[N]``).
         """
         table = np.asarray(self._table(obs))  # [N, P + 1, P]
         plans: list[Plan | None] = []
         for i, formula in enumerate(formulas):
+            if only is not None and not only[i]:
+                plans.append(None)
+                continue
             def values(g_from, g_to, t=table[i]):
                 return t[np.asarray(g_from) + 1, np.asarray(g_to)]
             start = 0 if start_nodes is None else int(start_nodes[i])
@@ -200,7 +213,8 @@ class LTLAgent:
 
     def run_tasks(self, formulas: Sequence[str], seed: int = 0, *, timeout: int | None = None,
                   sigma: float | None = None, replan_every: int | None = None,
-                  random_path: bool = False, initial_state: Any = None) -> RunResult:
+                  random_path: bool = False, initial_state: Any = None,
+                  replan_on_progress: bool = False) -> RunResult:
         """Run one episode per formula, all in one batch.
 
         Args:
@@ -210,6 +224,9 @@ class LTLAgent:
             sigma: danger threshold σ of Fig. 5 (default: the env's).
             replan_every: replan from the current state every h steps (Sec. 3.2).
             random_path: follow a random accepting lasso (ablation, App. F.3).
+            replan_on_progress: replan an episode from its current state as soon as
+                it completes a step of its plan (checked every ``replan_every`` steps,
+                default every step), instead of every episode every h steps.
             initial_state: a batched env state to start from (hand-made layouts);
                 default ``N`` fresh resets.
 
@@ -234,35 +251,41 @@ class LTLAgent:
         arrays = plan_arrays.stack(plans)
         ptr = jnp.zeros(n, jnp.int32)
         plan_starts = np.zeros(n, np.int64)  # the node each episode's plan starts from
-        chunk = timeout if not replan_every else min(int(replan_every), timeout)
+        every = int(replan_every) if replan_every else (1 if replan_on_progress else timeout)
+        chunk = min(every, timeout)
         labels_parts, xy_parts, done = [], [], 0
         key = jax.random.fold_in(jax.random.PRNGKey(seed), 1)
         while done < timeout:
             length = min(chunk, timeout - done)
             key, sub = jax.random.split(key)
+            before = np.asarray(ptr)
             state, ptr, labels, xy, ptrs = self._chunk_fn(length)(state, ptr, arrays, sigma,
                                                                   sub)
             labels_parts.append(np.asarray(labels))
             xy_parts.append(np.asarray(xy))
             done += length
-            if replan_every and done < timeout:
+            only = np.asarray(ptr) != before if replan_on_progress else None
+            if (replan_every or replan_on_progress) and done < timeout and (
+                    only is None or only.any()):
                 plans, arrays, ptr, plan_starts = self._replan(
-                    formulas, state, plans, arrays, ptr, plan_starts, random_path, rng)
+                    formulas, state, plans, arrays, ptr, plan_starts, random_path, rng, only)
         final_labels = np.asarray(jax.vmap(self.env.labels)(state))[None]
         final_xy = np.asarray(jax.vmap(self.setup.position)(state))[None]
         traces = np.concatenate(labels_parts + [final_labels]).transpose(1, 0, 2)
         positions = np.concatenate(xy_parts + [final_xy]).transpose(1, 0, 2)
         return self._judge(formulas, traces, positions, plans, layouts, seed)
 
-    def _replan(self, formulas, state, plans, arrays, ptr, plan_starts, random_path, rng):
-        """Replan every episode from its current node; keep the old plan where none is left.
+    def _replan(self, formulas, state, plans, arrays, ptr, plan_starts, random_path, rng,
+                only=None):
+        """Replan every episode (or those in ``only``) from its current node; keep the old
+        plan where none is left.
 
         Returns the plans, their arrays, the pointers and the node each plan starts from.
         """
         ptr = np.asarray(ptr)
         sources = _source_nodes(arrays, ptr, plan_starts)
         new = self.make_plans(formulas, state.obs, random_path=random_path, rng=rng,
-                              start_nodes=sources)
+                              start_nodes=sources, only=only)
         kept = np.array([p is None for p in new])
         plans = [old if p is None else p for old, p in zip(plans, new, strict=True)]
         ptr = jnp.asarray(np.where(kept, ptr, 0), jnp.int32)

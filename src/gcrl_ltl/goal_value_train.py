@@ -1,18 +1,33 @@
-"""Regression of the goal-value function 𝒱 (Eq. 5) on trajectories of the trained policy.
+"""Regression of the goal-value function 𝒱 on goal-chasing trajectories of the trained agent.
 
 Data: a ``GoalEnv(on_reach="resample")`` keeps each episode going with a new
-random goal whenever one is reached, so the policy chases random goal
-sequences. One collection is one episode per environment from a fresh reset,
+random goal whenever one is reached, so the agent chases random goal
+sequences: *legs*, each from the state where the last goal was reached to the
+next reach. One collection is one episode per environment from a fresh reset,
 ``length`` steps, jitted and vmapped; it stores for every step ``t`` the base
-observation ``s_t``, the labels ``L(s_t)`` and the critic ``V(s_t, g_k)`` for
-every goal ``g_k``.
+observation ``s_t``, the labels ``L(s_t)``, the critic ``V(s_t, g_k)`` for every
+goal ``g_k``, the goal chased and the reward.
 
-Samples (Eq. 5, Alg. 1): pick a step ``(n, t)`` uniformly among those where
-some proposition holds, ``g_t`` uniformly among the propositions holding at
-``s_t``, and ``j``: with probability ``j0_fraction`` ``j = 0`` (the episode's
-initial state, where the planner queries 𝒱), otherwise uniform in ``[0, t]``.
-The loss regresses ``𝒱(s_j, g_t, g_k)`` towards ``clip(V(s_t, g_k), 0, 1)`` for
-every ``g_k != g_t`` (the critic is fixed).
+Two ways of turning it into regression samples (``GoalValueConfig``):
+
+* **Eq. 5 as in the paper** (``query="any"``, ``target="critic"``): a step
+  ``(n, t)`` where some proposition holds, ``g_t`` among them, ``j`` = 0 with
+  probability ``j0_fraction`` else uniform in ``[0, t]``; 𝒱(s_j, g_t, g_k) is
+  regressed on ``clip(V(s_t, g_k), 0, 1)`` for every ``g_k != g_t``. Between
+  ``s_j`` and ``s_t`` the agent chased other random goals, so *which* instance of
+  ``g_t`` it stands on at ``s_t`` is not a function of ``s_j``: the target mixes
+  both instances' values, and ``s_j`` says little about it.
+* **Per leg** (``query="leg"``): the query states of a pair ``(g_i, g_j)`` are
+  the states of the leg that reaches ``g_i`` (its start, the states on the way
+  and the arrival; from any of them the agent reaches the same instance), the
+  target is the return of the next leg, chasing ``g_j``: the critic at the
+  arrival for every ``g_j`` (``target="critic"``) or the measured return
+  ``γ^(steps − 1)`` of the leg actually driven (``target="return"``). With
+  ``from_here`` the states of a leg also teach "from where the agent stands"
+  (``g_from = -1``) the return of that leg. The collecting agent acts by
+  ``rule``: the PPO policy's samples (Alg. 1), or the rule the LTL agent executes
+  (``q_argmax`` on LetterWorld, ``policy_mode`` on ZoneEnv), whose returns the
+  planner is after.
 """
 
 from __future__ import annotations
@@ -23,9 +38,17 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
-from gcrl_ltl import adam
-from gcrl_ltl.values import base_observation, goal_value_to_all, init_goal_value
+from gcrl_ltl import adam, nn
+from gcrl_ltl.values import (
+    CONCAT,
+    GoalValueSpec,
+    base_observation,
+    goal_value_to_all,
+    goal_value_to_goals,
+    init_goal_value,
+)
 
 
 @dataclass(frozen=True)
@@ -54,6 +77,43 @@ class GoalValueConfig:
     """Global-norm gradient clip."""
     seed: int = 1
     """Seed of initialisation, collection and sampling."""
+    input: str = "concat"
+    """𝒱's input: ``concat`` (the paper's), ``letters_centred``, ``zones_geometry``
+    (:mod:`gcrl_ltl.goal_value_inputs`)."""
+    head: str = "sigmoid"
+    """𝒱's output: ``sigmoid``, or ``linear`` (a value like the critic's)."""
+    query: str = "any"
+    """Query states of a pair: ``any`` (Eq. 5's ``j`` in ``[0, t]``) or ``leg`` (the
+    states of the leg that reaches ``g_i``); see the module docstring."""
+    target: str = "critic"
+    """``critic`` (V at the state reaching ``g_i``, every ``g_j``) or ``return`` (the
+    measured return of the next leg; needs ``query="leg"``)."""
+    rule: str = "sample"
+    """How the collecting agent acts: ``sample`` (PPO policy), ``q_argmax`` or
+    ``policy_mode`` (the LTL agent's rule)."""
+    gamma: float = 0.94
+    """Discount of the measured returns (``target="return"``): the agent's γ."""
+    states_per_leg: int = 0
+    """Query states per leg for ``query="leg"``: its start, its arrival, and
+    random states between; 0 takes every state."""
+    from_here: bool = True
+    """With ``query="leg"``, also samples of ``g_from = -1`` (not for ``concat``)."""
+    init_from_critic: bool = False
+    """Start 𝒱 from the critic's weights (``letters_centred``, linear head: same
+    input layout and widths)."""
+    first_step: str = "critic"
+    """Where the planner's first-step values come from: ``critic`` or ``goal_value``
+    (𝒱(s, -1, g), learnt with ``from_here``)."""
+
+    @property
+    def spec(self) -> GoalValueSpec:
+        """The :class:`~gcrl_ltl.values.GoalValueSpec` of 𝒱."""
+        return GoalValueSpec(self.input, self.head, self.first_step)
+
+    @property
+    def per_leg(self) -> bool:
+        """Whether samples are built per leg (module docstring)."""
+        return self.query == "leg"
 
 
 class GoalValueData(NamedTuple):
@@ -116,6 +176,7 @@ def sample_goal_value_indices(
 def goal_value_loss(
     gv_params: Any, base_obs_j: jax.Array, g_from: jax.Array, targets: jax.Array,
     valid: jax.Array, goal_vectors: jax.Array, activation: str = "relu",
+    spec: GoalValueSpec = CONCAT,
 ) -> jax.Array:
     """Eq. 5 on a minibatch: mean over samples and ``g_k != g_from`` of squared errors.
 
@@ -127,11 +188,36 @@ def goal_value_loss(
         valid: bool ``[M]``.
         goal_vectors: ``[P, G]``.
         activation: hidden activation.
+        spec: 𝒱's input and head.
     """
     p = targets.shape[-1]
-    pred = goal_value_to_all(gv_params, base_obs_j, goal_vectors[g_from], goal_vectors,
-                             activation)
     mask = (jnp.arange(p)[None, :] != g_from[:, None]) & valid[:, None]
+    return masked_goal_value_loss(gv_params, base_obs_j, g_from, targets, mask, goal_vectors,
+                                  activation, spec)
+
+
+def masked_goal_value_loss(
+    gv_params: Any, base_obs: jax.Array, g_from: jax.Array, targets: jax.Array,
+    mask: jax.Array, goal_vectors: jax.Array, activation: str = "relu",
+    spec: GoalValueSpec = CONCAT,
+) -> jax.Array:
+    """Mean squared error of 𝒱(s, g_from, g) against ``clip(targets, 0, 1)`` where ``mask``.
+
+    Args:
+        gv_params: 𝒱 MLP.
+        base_obs: ``[M, B]``.
+        g_from: int ``[M]`` (``-1``: from where the agent stands).
+        targets: ``[M, P]``.
+        mask: bool ``[M, P]``: which destinations count.
+        goal_vectors: ``[P, G]``.
+        activation: hidden activation.
+        spec: 𝒱's input and head.
+    """
+    if spec.input == "concat" and targets.shape[-1] > 1:
+        pred = goal_value_to_all(gv_params, base_obs, goal_vectors[jnp.clip(g_from, 0)],
+                                 goal_vectors, activation)
+    else:
+        pred = goal_value_to_goals(gv_params, base_obs, g_from, goal_vectors, activation, spec)
     err = jnp.square(pred - jnp.clip(targets, 0.0, 1.0))
     return jnp.sum(jnp.where(mask, err, 0.0)) / jnp.maximum(jnp.sum(mask), 1)
 
@@ -164,6 +250,132 @@ def collect_goal_value_data(
     return data
 
 
+def rule_act_fn(rule: str, act_fn: ActFn | None, activation: str = "relu") -> ActFn:
+    """The collecting agent's action rule (``GoalValueConfig.rule``).
+
+    ``sample``: ``act_fn`` (the PPO policy's samples); ``q_argmax``:
+    ``argmax_a Q(s, g, a)`` (``params["q"]``); ``policy_mode``: the policy's most
+    likely action (``params["policy"]``, categorical).
+    """
+    if rule == "sample":
+        if act_fn is None:
+            raise ValueError("rule='sample' needs the policy's act_fn")
+        return act_fn
+    if rule not in ("q_argmax", "policy_mode"):
+        raise ValueError(f"unknown rule {rule!r}; known: sample, q_argmax, policy_mode")
+    head = "q" if rule == "q_argmax" else "policy"
+
+    def greedy(params, rng, obs):
+        del rng
+        return jnp.argmax(nn.apply(params[head], obs, activation), -1).astype(jnp.int32)
+
+    return greedy
+
+
+class Legs(NamedTuple):
+    """The legs of a collection (NumPy, one row per leg, sorted by env then time).
+
+    Attributes:
+        n: env of the leg, int ``[K]``.
+        start: index of its first state (0, or the state where the last goal was reached).
+        end: index of the step that reaches its goal (state ``end + 1`` is the arrival).
+        goal: the goal chased.
+        has_next: whether the env's next leg is complete too (row ``k + 1``).
+    """
+
+    n: np.ndarray
+    start: np.ndarray
+    end: np.ndarray
+    goal: np.ndarray
+    has_next: np.ndarray
+
+
+def find_legs(reward: np.ndarray, goal: np.ndarray) -> Legs:
+    """Completed legs of a resample-mode collection.
+
+    Args:
+        reward: ``[T, N]``, > 0 on the steps that reach the goal being chased.
+        goal: int ``[T, N]``, goal chased at each state.
+    """
+    t_idx, n_idx = np.nonzero(np.asarray(reward).T > 0)[::-1]  # sorted by env, then time
+    first = np.ones(len(n_idx), bool)
+    first[1:] = n_idx[1:] != n_idx[:-1]
+    start = np.where(first, 0, np.concatenate([[0], t_idx[:-1] + 1]))
+    has_next = np.zeros(len(n_idx), bool)
+    has_next[:-1] = n_idx[1:] == n_idx[:-1]
+    return Legs(n_idx.astype(np.int64), start.astype(np.int64), t_idx.astype(np.int64),
+                np.asarray(goal)[start, n_idx].astype(np.int64), has_next)
+
+
+class LegSamples(NamedTuple):
+    """Regression samples from legs (NumPy ``[M]`` each).
+
+    Attributes:
+        t, n: the query state ``s_t`` of env ``n``.
+        g_from: goal reached first (``-1``: from where the agent stands).
+        g_to: goal of the leg after it (the destination).
+        ret: measured return ``γ^(steps − 1)`` of the leg to ``g_to``.
+        arrival: index of the state where ``g_from`` is reached (``t`` itself for
+            ``g_from = -1``).
+    """
+
+    t: np.ndarray
+    n: np.ndarray
+    g_from: np.ndarray
+    g_to: np.ndarray
+    ret: np.ndarray
+    arrival: np.ndarray
+
+
+def _leg_states(lo: np.ndarray, hi: np.ndarray, k: int, rng: np.random.Generator):
+    """``(row, t)``: for each interval ``[lo, hi]`` its two ends and ``k - 2`` random
+    states (every state when ``k == 0``)."""
+    if k == 0:
+        size = hi - lo + 1
+        row = np.repeat(np.arange(len(lo)), size)
+        return row, lo[row] + np.arange(size.sum()) - np.repeat(np.cumsum(size) - size, size)
+    picks = [lo, hi] + [rng.integers(lo, hi + 1) for _ in range(max(k - 2, 0))]
+    t = np.stack(picks[:max(k, 1)], 1)
+    row = np.repeat(np.arange(len(lo)), t.shape[1])
+    t = t.reshape(-1)
+    keep = np.ones(len(t), bool)
+    keep[1:] = (t[1:] != t[:-1]) | (row[1:] != row[:-1])  # a one-state interval once
+    return row[keep], t[keep]
+
+
+def leg_samples(legs: Legs, length: int, gamma: float, rng: np.random.Generator,
+                states_per_leg: int = 0, from_here: bool = True,
+                need_next: bool = True) -> LegSamples:
+    """Samples of the per-leg regression (module docstring).
+
+    Pairs ``(g_k, g_{k+1})`` are queried at the states of leg ``k`` and its arrival
+    (``start_k .. end_k + 1``); with ``from_here``, ``(-1, g_k)`` at ``start_k .. end_k``.
+
+    Args:
+        legs: from :func:`find_legs`.
+        length: ``T``, states in the collection (an arrival at ``T`` is not stored).
+        gamma: discount of the returns.
+        rng: NumPy generator (state subsampling).
+        states_per_leg: see ``GoalValueConfig.states_per_leg``.
+        from_here: add the ``g_from = -1`` samples.
+        need_next: pairs only where the next leg is complete (its return is known);
+            False keeps every leg whose arrival is stored (critic targets).
+    """
+    ok = (legs.has_next if need_next else legs.end + 1 < length) & (legs.end + 1 < length)
+    k = np.flatnonzero(ok)
+    nxt = np.minimum(k + 1, len(legs.n) - 1)
+    steps_next = legs.end[nxt] - legs.start[nxt] + 1
+    ret_next = np.where(legs.has_next[k], gamma ** (steps_next - 1.0), 0.0)
+    row, t = _leg_states(legs.start[k], legs.end[k] + 1, states_per_leg, rng)
+    parts = [LegSamples(t, legs.n[k][row], legs.goal[k][row], legs.goal[nxt][row],
+                        ret_next[row], legs.end[k][row] + 1)]
+    if from_here:
+        row, t = _leg_states(legs.start, legs.end, states_per_leg, rng)
+        parts.append(LegSamples(t, legs.n[row], np.full(len(t), -1), legs.goal[row],
+                                gamma ** (legs.end[row] - t + 0.0), t))
+    return LegSamples(*(np.concatenate(c) for c in zip(*parts, strict=True)))
+
+
 class GoalValueState(NamedTuple):
     """Carry of the 𝒱 regression: parameters, Adam state, PRNG key."""
 
@@ -188,48 +400,113 @@ class _Minibatch(NamedTuple):
 
 
 def make_goal_value_trainer(
-    env: Any, act_fn: ActFn, value_all: ValueAllFn, cfg: GoalValueConfig,
+    env: Any, act_fn: ActFn | None, value_all: ValueAllFn, cfg: GoalValueConfig,
     activation: str = "relu",
 ):
     """``(init(rng) -> GoalValueState, round(state, agent_params) -> (state, metrics))``.
 
-    ``round`` is jitted: collect -> sample -> ``epochs x minibatches`` Adam steps.
+    Each round collects fresh trajectories (acting by ``cfg.rule``), samples them
+    (Eq. 5, or per leg: module docstring) and takes ``epochs × minibatches`` Adam
+    steps. With ``cfg.init_from_critic`` the first round starts 𝒱 from
+    ``agent_params["value"]``.
     """
     if cfg.length > getattr(env, "episode_length", cfg.length):
         raise ValueError("GoalValueConfig.length must not exceed the env's episode length")
+    if cfg.target not in ("critic", "return") or cfg.query not in ("any", "leg"):
+        raise ValueError(f"unknown target {cfg.target!r} or query {cfg.query!r}")
+    if cfg.target == "return" and not cfg.per_leg:
+        raise ValueError("target='return' needs query='leg'")
+    spec = cfg.spec
     goal_vectors = jnp.asarray(env.goal_vectors, jnp.float32)
     n_mb = cfg.samples_per_round // cfg.minibatch_size
+    n_samples = n_mb * cfg.minibatch_size
+    act = rule_act_fn(cfg.rule, act_fn, activation)
 
     def init(rng: jax.Array) -> GoalValueState:
         k_init, k_run = jax.random.split(rng)
-        params = init_goal_value(k_init, env.base_observation_size, env.goal_size, cfg.hidden)
+        params = init_goal_value(k_init, env.base_observation_size, env.goal_size, cfg.hidden,
+                                 spec)
         return GoalValueState(params, adam.adam_init(params), k_run)
 
     def sgd_step(c: GoalValueState, mb: _Minibatch):
-        loss, grads = jax.value_and_grad(goal_value_loss)(
-            c.params, mb.base_obs_j, mb.g_from, mb.targets, mb.valid, goal_vectors, activation)
+        loss, grads = jax.value_and_grad(masked_goal_value_loss)(
+            c.params, mb.base_obs_j, mb.g_from, mb.targets, mb.valid, goal_vectors, activation,
+            spec)
         grads, _ = adam.clip_by_global_norm(grads, cfg.max_grad_norm)
         params, opt_state = adam.adam_update(grads, c.opt_state, c.params, cfg.lr)
         return c._replace(params=params, opt_state=opt_state), loss
 
-    def one_round(gs: GoalValueState, agent_params: Any):
-        rng, k_data, k_idx, k_ep = jax.random.split(gs.rng, 4)
-        data = collect_goal_value_data(env, act_fn, value_all, agent_params, k_data,
-                                       cfg.num_envs, cfg.length)
-        idx = sample_goal_value_indices(k_idx, data.labels, n_mb * cfg.minibatch_size,
-                                        cfg.j0_fraction)
-        samples = _Minibatch(data.base_obs[idx.j, idx.n], idx.g_from,
-                             data.values[idx.t, idx.n], idx.valid)
-
-        def epoch(c, key):
-            perm = jax.random.permutation(key, n_mb * cfg.minibatch_size)
+    def fit(gs: GoalValueState, samples: _Minibatch, key: jax.Array):
+        def epoch(c, k):
+            perm = jax.random.permutation(k, n_samples)
             mbs = jax.tree.map(lambda x: x[perm].reshape(n_mb, cfg.minibatch_size,
                                                          *x.shape[1:]), samples)
             return jax.lax.scan(sgd_step, c, mbs)
 
-        gs, losses = jax.lax.scan(epoch, gs._replace(rng=rng), jax.random.split(k_ep, cfg.epochs))
-        metrics = GoalValueMetrics(jnp.mean(losses[-1]), jnp.mean(idx.valid),
-                                   jnp.mean((idx.j == 0).astype(jnp.float32)))
-        return gs, metrics
+        gs, losses = jax.lax.scan(epoch, gs, jax.random.split(key, cfg.epochs))
+        return gs, jnp.mean(losses[-1])
 
-    return init, jax.jit(one_round)
+    def collect(agent_params, key):
+        return collect_goal_value_data(env, act, value_all, agent_params, key, cfg.num_envs,
+                                       cfg.length)
+
+    @jax.jit
+    def eq5_round(gs: GoalValueState, agent_params: Any):
+        rng, k_data, k_idx, k_ep = jax.random.split(gs.rng, 4)
+        data = collect(agent_params, k_data)
+        idx = sample_goal_value_indices(k_idx, data.labels, n_samples, cfg.j0_fraction)
+        p = goal_vectors.shape[0]
+        mask = (jnp.arange(p)[None, :] != idx.g_from[:, None]) & idx.valid[:, None]
+        samples = _Minibatch(data.base_obs[idx.j, idx.n], idx.g_from,
+                             data.values[idx.t, idx.n], mask)
+        gs, loss = fit(gs._replace(rng=rng), samples, k_ep)
+        return gs, GoalValueMetrics(loss, jnp.mean(idx.valid),
+                                    jnp.mean((idx.j == 0).astype(jnp.float32)))
+
+    collect_jit, fit_jit = jax.jit(collect), jax.jit(fit)
+
+    def leg_round(gs: GoalValueState, agent_params: Any):
+        rng, k_data, k_np, k_ep = jax.random.split(gs.rng, 4)
+        data = jax.device_get(collect_jit(agent_params, k_data))
+        np_rng = np.random.default_rng(np.asarray(jax.random.key_data(k_np)).ravel())
+        legs = find_legs(data.reward, data.goal)
+        ls = leg_samples(legs, cfg.length, cfg.gamma, np_rng, cfg.states_per_leg,
+                         cfg.from_here and spec.input != "concat",
+                         need_next=cfg.target == "return")
+        pick = np_rng.integers(0, max(len(ls.t), 1), n_samples)
+        ls = LegSamples(*(x[pick] if len(x) else np.zeros(n_samples, np.int64) for x in ls))
+        p = goal_vectors.shape[0]
+        dest = np.arange(p)[None, :]
+        if cfg.target == "return":
+            targets = np.broadcast_to(ls.ret[:, None], (n_samples, p))
+            mask = dest == ls.g_to[:, None]
+        else:  # the critic where g_from is reached (at t itself for g_from = -1)
+            targets = data.values[ls.arrival, ls.n]
+            mask = dest != ls.g_from[:, None]
+        mask &= len(legs.n) > 0
+        samples = _Minibatch(jnp.asarray(data.base_obs[ls.t, ls.n]), jnp.asarray(ls.g_from),
+                             jnp.asarray(targets, jnp.float32), jnp.asarray(mask))
+        gs, loss = fit_jit(gs._replace(rng=rng), samples, k_ep)
+        return gs, GoalValueMetrics(loss, jnp.float32(min(len(legs.n), 1)),
+                                    jnp.mean(jnp.asarray(ls.g_from < 0, jnp.float32)))
+
+    def one_round(gs: GoalValueState, agent_params: Any):
+        if cfg.init_from_critic and int(gs.opt_state.count) == 0:
+            gs = gs._replace(params=critic_start(gs.params, agent_params["value"]))
+        return (leg_round if cfg.per_leg else eq5_round)(gs, agent_params)
+
+    return init, one_round
+
+
+def critic_start(gv_params: Any, value_params: Any) -> Any:
+    """The critic's weights as 𝒱's starting point (same layer shapes required).
+
+    Raises:
+        ValueError: the shapes differ (𝒱's input is not the critic's layout, or
+            other hidden widths).
+    """
+    shapes = jax.tree.map(jnp.shape, gv_params), jax.tree.map(jnp.shape, value_params)
+    if shapes[0] != shapes[1]:
+        raise ValueError("init_from_critic needs 𝒱 and the critic to have the same layer "
+                         f"shapes: {shapes[0]} vs {shapes[1]}")
+    return jax.tree.map(jnp.array, value_params)

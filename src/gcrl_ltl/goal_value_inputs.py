@@ -1,0 +1,208 @@
+"""Inputs of the goal-value function 𝒱(s, g_i, g_j) that make its relation learnable.
+
+𝒱(s, g_i, g_j) is the return of going to g_j *from where the agent will be once it
+has reached g_i*, seen from the state s. With two instances of every letter (two
+zones of every colour) that place is the instance of g_i the agent reaches from s;
+a plain MLP on ``concat(s, vec[g_i], vec[g_j])`` has to find that instance in s and
+then relate it to the instances of g_j, a relational function that 131k samples
+did not teach it (checkpoints before issue 8: correlation 0.28 with measured
+returns on LetterWorld). The inputs here do that part by construction:
+
+* ``"letters_centred"`` (LetterWorld, agent-centric view): the observation is
+  rolled on the torus so that the instance of g_i nearest to the agent sits at the
+  centre, where the agent would stand on arrival. 𝒱 is then an MLP on
+  ``concat(centred_obs, vec[g_j])``, the critic's own input format (so it can start
+  from the critic's weights). When both instances are equally near, 𝒱 averages
+  over the two.
+* ``"zones_geometry"`` (ZoneEnv): the zone centres are decoded from the pseudo-lidar
+  (a zone at distance d and bearing β lights its bin with exp(−d) and its two
+  neighbours with the fractional part of β), turned into the world frame with
+  the magnetometer's heading (the primitives move along world axes), and 𝒱 is an
+  MLP on geometric features of the two instances of g_i and of g_j: the vectors
+  from the robot to each g_i zone, from the point where the robot enters it to
+  each g_j zone (with Euclidean and L1 lengths), the robot's world velocity and
+  heading.
+
+``g_from = -1`` means "from where the agent stands" (no g_i leg): the letters view is
+not rolled, the zones features place g_i at the robot. Everything is batched over
+leading axes ``[...]`` and jittable.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+# ----------------------------------------------------------------------------- LetterWorld
+
+
+def _letters_tables(grid: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(dist[C], roll[C, C])`` for a ``grid × grid`` torus, ``C = grid²`` cells.
+
+    ``dist[k]`` is the torus Manhattan distance of cell k from the centre cell;
+    ``roll[k]`` is the gather index that moves cell k to the centre:
+    ``rolled[..., c] = obs[..., roll[k, c]]``.
+    """
+    c = grid // 2
+    r, q = np.divmod(np.arange(grid * grid), grid)
+    dr = np.minimum(np.abs(r - c), grid - np.abs(r - c))
+    dq = np.minimum(np.abs(q - c), grid - np.abs(q - c))
+    dist = (dr + dq).astype(np.int32)
+    src_r = (r[None, :] + r[:, None] - c) % grid
+    src_q = (q[None, :] + q[:, None] - c) % grid
+    return dist, (src_r * grid + src_q).astype(np.int32)
+
+
+def letters_centre_on(base_obs: jax.Array, g_from: jax.Array, num_letters: int,
+                      grid: int = 7) -> tuple[jax.Array, jax.Array]:
+    """The agent-centric view rolled onto the nearest instances of ``g_from``.
+
+    Args:
+        base_obs: ``[..., (L + 1)·C]`` LetterWorld agent-centric observations
+            (channel-major: L letter channels, then the agent channel).
+        g_from: int ``[...]`` letter indices, ``-1`` for "where the agent stands".
+        num_letters: L.
+        grid: side of the grid (C = grid²).
+
+    Returns:
+        ``(views [..., 2, (L + 1)·C], weight [..., 2])``: the view rolled onto the
+        nearest and the second-nearest instance of ``g_from``, and their weights
+        (1 for the nearest; 1 for the second only when it is as near, else 0). For
+        ``g_from = -1`` both views are the unrolled observation, weights ``(1, 0)``.
+    """
+    cells = grid * grid
+    dist, roll = (jnp.asarray(t) for t in _letters_tables(grid))
+    chans = base_obs.reshape(*base_obs.shape[:-1], num_letters + 1, cells)
+    g = jnp.clip(g_from, 0, num_letters - 1)
+    here = jnp.take_along_axis(chans, g[..., None, None], axis=-2)[..., 0, :]   # [..., C]
+    d = jnp.where(here > 0.5, dist, 10 * cells)
+    order = jnp.argsort(d, axis=-1)[..., :2]                                     # [..., 2]
+    d2 = jnp.take_along_axis(d, order, axis=-1)
+    centre = jnp.full_like(order, cells // 2)
+    k = jnp.where((g_from >= 0)[..., None], order, centre)
+    idx = roll[k]                                                                # [..., 2, C]
+    letters = jnp.take_along_axis(chans[..., None, :num_letters, :], idx[..., None, :], axis=-1)
+    agent = jnp.broadcast_to(chans[..., None, num_letters:, :], (*idx.shape[:-1], 1, cells))
+    views = jnp.concatenate([letters, agent], axis=-2).reshape(*idx.shape[:-1], -1)
+    second = (g_from >= 0) & (d2[..., 1] == d2[..., 0])
+    weight = jnp.stack([jnp.ones_like(second, jnp.float32), second.astype(jnp.float32)], -1)
+    return views, weight
+
+
+# ----------------------------------------------------------------------------- ZoneEnv
+
+ZONES_SENSORS = 12
+"""Robot sensor entries before the lidar (accelerometer, gyro, magnetometer, velocimeter)."""
+ZONE_RADIUS = 0.25
+"""A colour's proposition holds within this distance of its zone centre."""
+ZONES_FEATURES = 28
+"""Size of :func:`zones_features`."""
+_MISSING = 8.0  # distance given to an instance the lidar hides (farther than the arena)
+
+
+def zones_decode(base_obs: jax.Array, num_colours: int = 4,
+                 bins: int = 16) -> tuple[jax.Array, jax.Array]:
+    """Zone centres relative to the robot, in the world frame, from the pseudo-lidar.
+
+    Per colour, the brightest bin is the nearest zone (value exp(−d), bearing from
+    its neighbours' alias fractions); the brightest bin outside its three bins is
+    the other one. An instance hidden behind the first (within one bin) is missing.
+
+    Args:
+        base_obs: ``[..., 12 + num_colours·bins]`` ZoneEnv observations.
+        num_colours: colours (2 zones each).
+        bins: lidar bins per colour.
+
+    Returns:
+        ``(xy [..., num_colours, 2, 2], found [..., num_colours, 2])``: world-frame
+        offsets (metres) of the nearest and the other zone of each colour, and
+        whether each was seen (a missing one is put ``8`` m away along the first).
+    """
+    sin, cos = -2.0 * base_obs[..., 6], -2.0 * base_obs[..., 7]   # magnetometer (−sin θ, −cos θ)/2
+    lidar = base_obs[..., ZONES_SENSORS:ZONES_SENSORS + num_colours * bins]
+    lidar = lidar.reshape(*lidar.shape[:-1], num_colours, bins)
+    ks = jnp.arange(bins)
+
+    def one(v, known, first):
+        """Brightest bin of ``v`` -> (bearing, distance, found, bin, value, fraction), each [...].
+
+        ``known`` [..., bins]: bins whose value is this zone's own (not another's light);
+        ``first``: the brightest zone, whose neighbours' contamination is guessed from
+        which side has more light two bins away.
+        """
+        k = jnp.argmax(v, axis=-1)
+
+        def at(x, offset):
+            return jnp.take_along_axis(x, ((k + offset) % bins)[..., None], -1)[..., 0]
+
+        val = at(v, 0)
+        safe = jnp.maximum(val, 1e-12)
+        f_hi = jnp.clip(at(lidar_c, 1) / safe, 0.0, 1.0)         # f·val, or more if another zone
+        f_lo = jnp.clip(1.0 - at(lidar_c, -1) / safe, 0.0, 1.0)  # (1 − f)·val, or more
+        right_ok = at(known, 1) & ((at(lidar_c, 2) <= at(lidar_c, -2)) | (not first))
+        left_ok = at(known, -1)
+        f = jnp.where(right_ok, f_hi, jnp.where(left_ok, f_lo, 0.5 * (f_hi + f_lo)))
+        bearing = (k + f) * (2.0 * math.pi / bins)
+        return bearing, -jnp.log(safe), val > 1e-9, k, val, f
+
+    lidar_c = lidar
+    b1, d1, ok1, k1, val1, f1 = one(lidar, jnp.ones(lidar.shape, bool), True)
+    # the first zone's own light: val1 on k1, f·val1 on k1 + 1, (1 − f)·val1 on k1 − 1
+    rel = (ks - k1[..., None]) % bins
+    own = jnp.where(rel == 0, val1[..., None], 0.0)
+    own = jnp.where(rel == 1, (f1 * val1)[..., None], own)
+    own = jnp.where(rel == bins - 1, ((1.0 - f1) * val1)[..., None], own)
+    other = lidar > own * 1.001 + 1e-7          # lit by the second zone
+    b2, d2, ok2, _, _, _ = one(jnp.where(other, lidar, 0.0), other, False)
+    d2 = jnp.where(ok2, d2, _MISSING)
+    b2 = jnp.where(ok2, b2, b1)
+    bearing = jnp.stack([b1, b2], -1)
+    dist = jnp.stack([d1, d2], -1)
+    ex, ey = dist * jnp.cos(bearing), dist * jnp.sin(bearing)    # robot frame
+    c, s = cos[..., None, None], sin[..., None, None]
+    xy = jnp.stack([c * ex - s * ey, s * ex + c * ey], -1)
+    return xy, jnp.stack([ok1, ok2], -1)
+
+
+def _norm(v: jax.Array) -> jax.Array:
+    return jnp.sqrt(jnp.sum(v * v, -1) + 1e-12)
+
+
+def zones_features(base_obs: jax.Array, g_from: jax.Array, g_to: jax.Array) -> jax.Array:
+    """Geometric features of the legs "to g_from, then to g_to" (module docstring).
+
+    Args:
+        base_obs: ``[..., 76]`` ZoneEnv observations.
+        g_from: int ``[...]`` colour index, ``-1`` for "where the robot stands".
+        g_to: int ``[...]`` colour index.
+
+    Returns:
+        ``[..., ZONES_FEATURES]``: for the two g_i zones their offsets (2 + 2), lengths
+        (2) and a seen flag; for each (g_i zone, g_j zone) pair the offset from the
+        g_i zone's entry point to the g_j zone, its Euclidean and L1 lengths (4 × 4);
+        the g_j second-zone flag; world velocity (2); heading (cos, sin).
+    """
+    xy, found = zones_decode(base_obs)
+    gi = jnp.clip(g_from, 0, xy.shape[-3] - 1)
+    p = jnp.take_along_axis(xy, gi[..., None, None, None], axis=-3)[..., 0, :, :]   # [..., 2, 2]
+    p_ok = jnp.take_along_axis(found, gi[..., None, None], axis=-2)[..., 0, :]
+    q = jnp.take_along_axis(xy, g_to[..., None, None, None], axis=-3)[..., 0, :, :]
+    q_ok = jnp.take_along_axis(found, g_to[..., None, None], axis=-2)[..., 0, :]
+    here1 = (g_from < 0)[..., None]
+    here = here1[..., None]
+    p = jnp.where(here, 0.0, p)
+    p_len = _norm(p)
+    entry = jnp.where(here, 0.0, p - ZONE_RADIUS * p / p_len[..., None])   # [..., 2, 2]
+    w = q[..., None, :, :] - entry[..., :, None, :]                          # [..., 2, 2, 2]
+    pair = jnp.concatenate([w, _norm(w)[..., None], jnp.abs(w).sum(-1, keepdims=True)], -1)
+    sin, cos = -2.0 * base_obs[..., 6], -2.0 * base_obs[..., 7]
+    vx, vy = base_obs[..., 9], base_obs[..., 10]
+    vel = jnp.stack([cos * vx - sin * vy, sin * vx + cos * vy], -1)
+    return jnp.concatenate([
+        p.reshape(*p.shape[:-2], 4), p_len, jnp.where(here1, 1.0, p_ok[..., 1:].astype(p.dtype)),
+        pair.reshape(*pair.shape[:-3], 16), q_ok[..., 1:].astype(p.dtype),
+        vel, jnp.stack([cos, sin], -1),
+    ], -1)
