@@ -29,7 +29,7 @@ from planner.formulas import ast as ltl_ast
 from planner.formulas import implication as ltl_implication
 from planner.formulas import simplifier as ltl_simplify
 
-DEFAULT_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "planner"
+DEFAULT_DATA = Path(__file__).resolve().parents[1] / "tests" / "data" / "planner"
 
 
 def clear_caches() -> None:

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import csv
 import pickle
-from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from ltl_strategies import formulas, lassos
+from planner_data import shared_formulas
 
 from planner.formulas import (
     FALSE,
@@ -40,16 +39,8 @@ from planner.formulas import (
     to_string,
 )
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "planner"
 a, b, c, d = Prop("a"), Prop("b"), Prop("c"), Prop("d")
 
-
-def shared_formulas() -> list[str]:
-    path = DATA / "formulas.tsv"
-    if not path.exists():
-        return []
-    with path.open() as fh:
-        return [row["formula"] for row in csv.DictReader(fh, delimiter="\t")]
 
 
 # ---------------------------------------------------------------- parser ----
@@ -136,7 +127,7 @@ def test_parser_fuzz_raises_only_syntax_errors(text: str) -> None:
         assert parse(to_string(f)) == f
 
 
-@pytest.mark.parametrize("text", shared_formulas() or ["a"])
+@pytest.mark.parametrize("text", shared_formulas())
 def test_shared_formulas_round_trip(text: str) -> None:
     f = parse(text)
     assert parse(str(f)) == f

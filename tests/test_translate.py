@@ -2,32 +2,21 @@
 
 from __future__ import annotations
 
-import csv
 import random
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from ltl_strategies import PROPS, formulas, lassos, mask
+from planner_data import shared_rows
 
 from planner.automata import translate
 from planner.automata.buchi import accepts, is_empty
 from planner.automata.cube import TRUE_CUBE, conj, cube_to_string, implies, simplify_cubes
 from planner.automata.simulation import MAX_PROPS, Letters, direct_simulation
 from planner.formulas import Formula, Not, atomic_propositions, holds, parse
-
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "planner"
-
-
-def shared_rows() -> list[dict[str, str]]:
-    path = DATA / "formulas.tsv"
-    if not path.exists():
-        return []
-    with path.open() as fh:
-        return list(csv.DictReader(fh, delimiter="\t"))
 
 
 def random_lasso(rng: random.Random, n_props: int) -> tuple[list[int], list[int]]:
