@@ -4,7 +4,8 @@ Acceptance only matters on cycles, hence inside strongly connected components
 (SCCs). Per SCC of the TGBA:
 
 * an SCC whose internal edges do not carry every acceptance set cannot host an
-  accepting run; states that cannot reach an accepting SCC are dropped;
+  accepting run; states that cannot reach an accepting SCC are dropped (by
+  backward reachability from the accepting SCCs);
 * in an accepting SCC, a set marked on every internal edge is ignored, and so
   is a set implied by another one (marked on every internal edge that carries
   the other): only the minimal sets are tracked, in index order;
@@ -25,8 +26,9 @@ from __future__ import annotations
 
 from collections import defaultdict
 
-from planner.automata.buchi import Buchi, Edge, strongly_connected_components
+from planner.automata.buchi import Buchi, Edge
 from planner.automata.cube import Cube, simplify_cubes
+from planner.automata.scc import predecessors, reachable, strongly_connected_components
 from planner.automata.tgba import TGBA
 
 
@@ -69,10 +71,13 @@ def degeneralizations(g: TGBA) -> list[Buchi]:
             union |= m
         if union == full:
             order[c] = _tracked_sets(marks, g.n_acc)
-    # Components are numbered in reverse topological order: successors first.
+    # Alive: states from which an accepting SCC can be reached. Backward
+    # reachability, not one pass in component order: inside a component the
+    # order of states is arbitrary, and a state whose way out goes through a
+    # later state of its own component would be pruned with its edges.
     alive = [False] * g.n_states
-    for q in sorted(range(g.n_states), key=lambda q: comp[q]):
-        alive[q] = comp[q] in order or any(alive[d] for d in succ[q])
+    for q in reachable(predecessors(succ), (q for q in range(g.n_states) if comp[q] in order)):
+        alive[q] = True
     if not alive[g.init]:
         return [Buchi(g.props, 1, 0, frozenset(), ())]
     out: list[list[tuple[int, Cube, int]]] = [[] for _ in range(g.n_states)]
