@@ -46,9 +46,14 @@ from gcrl_ltl.values import (
     q_all_goals,
     value_all_goals,
 )
-from planner.conjunctions import ConjunctionMonitor, ConjunctionPlanner, monitor_for, planner_for
-from planner.monitor import Monitor
-from planner.search import NoExecutablePlanError, Plan, Planner
+from planner.planning.conjunctions import (
+    ConjunctionMonitor,
+    ConjunctionPlanner,
+    monitor_for,
+    planner_for,
+)
+from planner.planning.monitor import Monitor
+from planner.planning.search import NoExecutablePlanError, Plan, Planner
 
 
 @dataclass(frozen=True)

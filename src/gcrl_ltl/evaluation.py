@@ -31,7 +31,7 @@ from gcrl_ltl.goal_value_train import (
 from gcrl_ltl.networks import ActorCritic, act, critic
 from gcrl_ltl.nn import apply as nn_apply
 from gcrl_ltl.rollout import split_done
-from gcrl_ltl.values import GoalValueSpec, goal_value, goal_value_query, value_all_goals
+from gcrl_ltl.values import GoalValueSpec, goal_value_query, value_all_goals
 
 RULES = ("policy_mode", "q_argmax", "policy_sample")
 
@@ -104,27 +104,50 @@ def evaluate_goal_reaching(env: Any, nets: ActorCritic, params: dict[str, Any],
 
 def goal_value_sanity(env_resample: Any, nets: ActorCritic, params: dict[str, Any],
                       cfg: Any, margin: int = 30) -> dict[str, Any]:
-    """𝒱(s_0, g_from, g_to) against the empirical discounted return of the next leg.
-
-    For every reach of goal ``g_from`` at step ``t`` (with at least ``margin`` steps left)
-    the next goal ``g_to`` is reached ``d`` steps later (return ``gamma^(d-1)``, 0 if not
-    before the end). Reports their correlation, the mean absolute error, and the same
-    for the critic at the reaching state, ``V(s_{t+1}, g_to)`` (𝒱's regression target).
-    """
-    gamma, activation = learner(cfg).gamma, learner(cfg).activation
-    goal_vectors = env_resample.goal_vectors
-    length = cfg.goal_value.length
-
+    """:func:`goal_value_report` of a training run (``cfg``: the whole TrainConfig)."""
     def act_fn(p, rng, obs):
         return act(nets, p, rng, obs)[0]
+
+    return goal_value_report(env_resample, params, cfg.goal_value, learner(cfg).gamma,
+                             learner(cfg).activation, act_fn, cfg.eval.num_envs, cfg.eval.seed,
+                             margin)
+
+
+def goal_value_report(env_resample: Any, params: dict[str, Any], gv_cfg: Any, gamma: float,
+                      activation: str, act_fn: Any, episodes: int = 1024, seed: int = 2024,
+                      margin: int = 30) -> dict[str, Any]:
+    """𝒱 on the PPO policy's goal chasing (the metric before issue 8), and its calibration.
+
+    First metric: for every reach of goal ``g_from`` at step ``t`` (with at least
+    ``margin`` steps left) by the *sampling* policy, the next goal ``g_to`` is reached
+    ``d`` steps later (return ``gamma^(d-1)``, 0 if not before the end); reports its
+    correlation and mean absolute error with 𝒱(s_0, g_from, g_to) at the episode's
+    first state, and the same for the critic at the reaching state, ``V(s_{t+1},
+    g_to)``. Between ``s_0`` and ``t`` other goals were chased, so ``s_0`` does not
+    determine where the agent stands at ``t``: a weak test of 𝒱. Under
+    ``"calibration"``: :func:`goal_value_calibration` with the agent's rule
+    ``gv_cfg.rule``, ``episodes // 4`` episodes of ``gv_cfg.length`` steps.
+
+    Args:
+        env_resample: the resample-mode goal env.
+        params: ``{"policy", "value", "q", "goal_value"}``.
+        gv_cfg: the :class:`~gcrl_ltl.goal_value_train.GoalValueConfig` 𝒱 was fit with.
+        gamma: the agent's discount.
+        activation: hidden activation.
+        act_fn: ``(params, rng, obs) -> action``, the PPO policy's samples.
+        episodes, seed: of the evaluation.
+        margin: see above.
+    """
+    goal_vectors = env_resample.goal_vectors
+    length = gv_cfg.length
 
     def value_all(p, base_obs):
         return value_all_goals(p["value"], base_obs, goal_vectors, activation)
 
     data = jax.device_get(jax.jit(
         lambda rng: collect_goal_value_data(env_resample, act_fn, value_all, params, rng,
-                                            cfg.eval.num_envs // 2, length)
-    )(jax.random.key(cfg.eval.seed + 1)))
+                                            episodes // 2, length)
+    )(jax.random.key(seed + 1)))
     reward, goal = np.asarray(data.reward), np.asarray(data.goal)
     rows = []  # (n, t_reached_state, g_from, g_to, empirical return)
     for n in range(reward.shape[1]):
@@ -135,12 +158,15 @@ def goal_value_sanity(env_resample: Any, nets: ActorCritic, params: dict[str, An
             nxt = hits[i + 1] if i + 1 < len(hits) else None
             ret = gamma ** (nxt - t - 1) if nxt is not None else 0.0
             rows.append((n, t + 1, goal[t, n], goal[t + 1, n], ret))
+    calibration = goal_value_calibration(env_resample, params, gv_cfg.spec, gv_cfg.rule, gamma,
+                                         activation, episodes // 4, length, seed + 2)
     if not rows:
-        return {"events": 0}
+        return {"events": 0, "calibration": calibration}
     n_idx, s_idx, g_from, g_to, ret = (np.asarray(c) for c in zip(*rows, strict=True))
     base0 = np.asarray(data.base_obs)[0, n_idx]
-    gv = np.asarray(goal_value(params["goal_value"], jnp.asarray(base0), goal_vectors[g_from],
-                               goal_vectors[g_to], activation))
+    gv = np.clip(np.asarray(goal_value_query(params["goal_value"], jnp.asarray(base0),
+                                             jnp.asarray(g_from), jnp.asarray(g_to),
+                                             goal_vectors, activation, gv_cfg.spec)), 0.0, 1.0)
     v_at = np.asarray(data.values)[s_idx, n_idx, g_to]
     return {"events": len(rows),
             "goal_value_vs_return_corr": round(_corr(gv, ret), 4),
@@ -148,7 +174,8 @@ def goal_value_sanity(env_resample: Any, nets: ActorCritic, params: dict[str, An
             "critic_vs_return_corr": round(_corr(v_at, ret), 4),
             "goal_value_vs_critic_mae": round(float(np.abs(gv - np.clip(v_at, 0, 1)).mean()), 4),
             "goal_value_mean": round(float(gv.mean()), 4),
-            "return_mean": round(float(ret.mean()), 4)}
+            "return_mean": round(float(ret.mean()), 4),
+            "calibration": calibration}
 
 
 def _fit(pred: np.ndarray, ret: np.ndarray) -> dict[str, float]:

@@ -1,0 +1,128 @@
+"""Refit the goal-value function 𝒱 of a trained agent, keeping its policy, critic and Q.
+
+    python -m gcrl_ltl.retrain_goal_value letters            # checkpoints/letters.* in place
+    python -m gcrl_ltl.retrain_goal_value zones rounds=40 --out runs
+
+The data come from the agent's own environment (``gcrl_ltl.agent_envs``: on
+ZoneEnv the primitives at the evaluation temperature) in resample mode; the
+settings are the preset's ``goal_value`` section (``gcrl_ltl.config``) with
+``key=value`` overrides of its fields. The checkpoint keeps every other
+parameter bit for bit; its metadata get the new ``config.goal_value``,
+``goal_value_input`` (the :class:`~gcrl_ltl.values.GoalValueSpec` the agent
+loads), ``networks.goal_value``, ``evaluation.goal_value`` (sanity metrics and
+calibration against measured returns) and a ``training.goal_value_refit``
+record (command, wall time, losses, versions).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+from gcrl_ltl import agent_envs
+from gcrl_ltl import checkpoint as ck
+from gcrl_ltl import config as C
+from gcrl_ltl.evaluation import goal_value_report
+from gcrl_ltl.goal_value_train import GoalValueConfig, make_goal_value_trainer
+from gcrl_ltl.goals import GoalEnv
+from gcrl_ltl.nn import apply as nn_apply
+from gcrl_ltl.values import value_all_goals
+
+
+def goal_value_config(env_name: str, overrides: Sequence[str] = ()) -> GoalValueConfig:
+    """The preset's ``goal_value`` section with ``key=value`` overrides of its fields."""
+    cfg = C.get_preset(env_name)
+    cfg = C.apply_overrides(cfg, [f"goal_value.{o}" for o in overrides])
+    return cfg.goal_value
+
+
+def refit(name: str, gv_cfg: GoalValueConfig, progress: bool = True,
+          eval_episodes: int = 1024, eval_seed: int = 2024) -> tuple[dict, dict]:
+    """Fit 𝒱 for the checkpoint ``name`` and evaluate it.
+
+    Returns:
+        ``(params, metadata)`` of the updated checkpoint.
+    """
+    ckpt, setup = agent_envs.load(name)
+    meta = dict(ckpt.metadata)
+    activation = meta.get("activation", "relu")
+    goal_vectors = jnp.asarray(ckpt.goal_vectors)
+    env = GoalEnv(setup.env, gv_cfg.length, goal_vectors=goal_vectors, on_reach="resample")
+    params = dict(ckpt.params)
+
+    def value_all(p, base_obs):
+        return value_all_goals(p["value"], base_obs, goal_vectors, activation)
+
+    def sample(p, rng, obs):  # the PPO policy (categorical)
+        return jax.random.categorical(rng, nn_apply(p["policy"], obs, activation)).astype(
+            jnp.int32)
+
+    init, one_round = make_goal_value_trainer(env, sample, value_all, gv_cfg, activation)
+    gs = init(jax.random.key(gv_cfg.seed))
+    start, losses = time.perf_counter(), []
+    for r in range(gv_cfg.rounds):
+        gs, m = one_round(gs, params)
+        losses.append(round(float(m.loss), 6))
+        if progress:
+            print(f"round {r + 1}/{gv_cfg.rounds}  loss {losses[-1]:.6f}  "
+                  f"{time.perf_counter() - start:.0f} s", flush=True)
+    fit_s = time.perf_counter() - start
+    params["goal_value"] = jax.device_get(gs.params)
+    report = goal_value_report(env, params, gv_cfg, setup.gamma, activation, sample,
+                               eval_episodes, eval_seed)
+    meta["config"] = {**meta.get("config", {}), "goal_value": C.to_dict(gv_cfg)}
+    meta["goal_value_input"] = gv_cfg.spec.to_dict()
+    meta["networks"] = {**meta.get("networks", {}), "goal_value": [
+        int(layer["w"].shape[0]) for layer in params["goal_value"]]
+        + [int(params["goal_value"][-1]["w"].shape[1])]}
+    meta["evaluation"] = {**meta.get("evaluation", {}), "goal_value": report}
+    from gcrl_ltl.train import versions
+
+    meta["training"] = {**meta.get("training", {}), "goal_value_refit": {
+        "command": " ".join(["python -m gcrl_ltl.retrain_goal_value", *sys.argv[1:]]),
+        "how": "𝒱 refit on the shipped policy, critic and Q (gcrl_ltl.retrain_goal_value)",
+        "wall_time_s": round(fit_s, 1), "losses": losses,
+        "device": f"{jax.devices()[0].platform}:{jax.devices()[0].device_kind}",
+        "versions": versions(),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}}
+    return params, meta
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Command line (module docstring)."""
+    p = argparse.ArgumentParser(prog="python -m gcrl_ltl.retrain_goal_value",
+                                description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("agent", help="shipped checkpoint name (letters, zones) or path")
+    p.add_argument("overrides", nargs="*", help="GoalValueConfig fields, key=value")
+    p.add_argument("--preset", help="config preset (default: the checkpoint's env)")
+    p.add_argument("--out", help="output directory (default: next to the checkpoint)")
+    p.add_argument("--eval-episodes", type=int, default=1024)
+    args = p.parse_args(argv)
+    path = agent_envs.resolve(args.agent)
+    env_name = ck.read_metadata(path)["env_name"]
+    gv_cfg = goal_value_config(args.preset or env_name, args.overrides)
+    params, meta = refit(args.agent, gv_cfg, eval_episodes=args.eval_episodes)
+    ckpt = ck.load_checkpoint(path)
+    out = (Path(args.out) if args.out else path.parent) / path.stem
+    saved = ck.save_checkpoint(out, params, meta, goal_vectors=ckpt.goal_vectors)
+    print(saved)
+    print(_summary(meta["evaluation"]["goal_value"]))
+
+
+def _summary(report: dict[str, Any]) -> str:
+    cal = report.get("calibration", {})
+    parts = [f"{k}: corr {v['corr']}, mae {v['mae']} ({v['pairs']} pairs)"
+             for k, v in cal.items() if isinstance(v, dict)]
+    return "\n".join(parts)
+
+
+if __name__ == "__main__":
+    main()
