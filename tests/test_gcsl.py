@@ -89,8 +89,8 @@ def test_minibatch_indices_respect_relabelled_goals_and_episode_bounds():
     steps = Steps(jnp.zeros((6, 2, 1)), jnp.zeros((6, 2), jnp.int32), jnp.asarray(labels),
                   rel.reach_in, rel.left, rel.seg_start)
     buf = buffer_insert(buffer_init(4, 6, 1, 3), steps)
-    idx = jax.jit(sample_indices, static_argnums=(2, 3, 4, 5))(jax.random.key(0), buf, 4, 64,
-                                                              32, 0.5)
+    sample = jax.jit(sample_indices, static_argnums=(2, 3, 4, 5))
+    idx = sample(jax.random.key(0), buf, 4, 64, 32, 0.5, 0)
     idx = jax.tree.map(lambda x: np.asarray(x).reshape(-1), idx)
     assert idx.pi_valid.all() and set(idx.pi_slot) == {0, 1} and set(idx.v_slot) == {0, 1}
     reach = np.asarray(rel.reach_in)
@@ -99,6 +99,11 @@ def test_minibatch_indices_respect_relabelled_goals_and_episode_bounds():
     seg = np.asarray(rel.seg_start)[idx.gv_t, idx.gv_slot]
     assert ((seg <= idx.gv_j) & (idx.gv_j <= idx.gv_t)).all()
     assert (idx.gv_j == seg).mean() > 0.4  # j0_fraction: the episode's first state
+    assert reach[idx.pi_t, idx.pi_slot, idx.pi_goal].max() == 4
+    short = jax.tree.map(lambda x: np.asarray(x).reshape(-1),
+                         sample(jax.random.key(0), buf, 4, 64, 32, 0.5, 2))
+    h = reach[short.pi_t, short.pi_slot, short.pi_goal]
+    assert set(h) == {1, 2}  # max_hindsight = 2
 
 
 def test_floyd_warshall_matches_scipy_and_its_hops_follow_shortest_paths():

@@ -92,6 +92,10 @@ class GCSLConfig:
     """Adam learning rate of the policy, critic and Q head (App. G.4: 5e-4)."""
     gamma: float = 0.99
     """Discount of the hindsight returns (App. G.4: 0.99)."""
+    max_hindsight: int = 0
+    """Policy tuples ``(s_t, g, a_t, h)`` only for ``h <= max_hindsight`` (0: every ``h``, as
+    Alg. 2): the action of a step far from the goal it is relabelled with says little about
+    reaching it, and while the behaviour is nearly random those tuples dominate."""
     censor_horizon: int = 0
     """Zero targets (goal never reached later) are used only for steps with at least this
     many observed steps after them, or whose episode terminated (0: all)."""
@@ -389,7 +393,8 @@ def make_gcsl_trainer(env: Any, cfg: GCSLConfig) -> GCSLTrainer:
 
         def epoch(carry, key):
             idx = sample_indices(key, buf, cfg.minibatches, cfg.minibatch_size,
-                                 cfg.goal_value_minibatch_size, cfg.j0_fraction)
+                                 cfg.goal_value_minibatch_size, cfg.j0_fraction,
+                                 cfg.max_hindsight)
             return jax.lax.scan(lambda c, i: sgd_step(c, i, buf.data), carry, idx)
 
         (params, opt, gv_opt), infos = jax.lax.scan(

@@ -179,13 +179,17 @@ class Indices(NamedTuple):
 
 
 def sample_indices(rng: jax.Array, buffer: ReplayBuffer, minibatches: int, size: int,
-                   gv_size: int, j0_fraction: float) -> Indices:
+                   gv_size: int, j0_fraction: float, max_hindsight: int = 0) -> Indices:
     """Policy tuples uniform over rows with a relabelled goal (then over its goals), critic
     rows uniform over the filled slots, Eq. 5 samples as ``sample_goal_value_indices``
-    with ``j`` mapped into the step's own episode."""
+    with ``j`` mapped into the step's own episode.
+
+    ``max_hindsight > 0`` keeps only policy tuples with ``h <= max_hindsight``.
+    """
     k_pi, k_v, k_gv = jax.random.split(rng, 3)
     d = buffer.data
-    pi = sample_goal_value_indices(k_pi, d.reach_in > 0, minibatches * size)
+    relabelled = (d.reach_in > 0) & ((d.reach_in <= max_hindsight) | (max_hindsight <= 0))
+    pi = sample_goal_value_indices(k_pi, relabelled, minibatches * size)
     v_t, v_slot = sample_rows(k_v, buffer, minibatches * size)
     gv = sample_goal_value_indices(k_gv, d.labels, minibatches * gv_size, j0_fraction)
     # j in [0, t] -> the same fraction of [seg_start, t]
