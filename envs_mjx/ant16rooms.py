@@ -310,11 +310,15 @@ class Ant16RoomsConfig:
     nearest are checked (module notes; −1 checks all pairs)."""
     reset_noise: float = 0.1
     """Reset: qpos + U(±noise) (quaternion renormalised), qvel + noise · N(0, 1)."""
+    reset_yaw: float = 0.0
+    """`reset` turns the ant by a yaw drawn uniformly in ±reset_yaw radians (0: facing +x,
+    the paper's start; π: any heading, for training the primitives)."""
     healthy_z: tuple[float, float] = (0.2, 1.0)
     """The episode ends when the torso's z leaves this range (Brax's ant)."""
     contact_forces: bool = False
-    """Fill `pipeline_state.cfrc_ext` (external forces on the bodies, contacts included)
-    after every env step with `mjx.rne_postconstraint`, for the contact cost of Eq. 8."""
+    """Fill MuJoCo's `cfrc_ext` (external forces on the bodies, contacts included; read it
+    with `external_forces`) after every env step with `mjx.rne_postconstraint`, for the
+    contact cost of Eq. 8."""
 
     def __post_init__(self):
         if self.solver not in ("Newton", "CG"):
@@ -428,13 +432,15 @@ class Ant16Rooms(Env):
 
     # ----------------------------------------------------------------------- API
     def reset(self, rng: jax.Array) -> State:
-        """The ant at the centre of `START_ROOM`, with the reset noise.
+        """The ant at the centre of `START_ROOM`, with the reset noise (and `reset_yaw`).
 
         Args:
           rng: PRNG key.
         """
         r, c = START_ROOM
-        return self.reset_to(rng, jnp.asarray([c, r], jnp.float32) * ROOM_PITCH)
+        k_yaw, k_noise = jax.random.split(rng)
+        yaw = self.config.reset_yaw * jax.random.uniform(k_yaw, (), jnp.float32, -1.0, 1.0)
+        return self.reset_to(k_noise, jnp.asarray([c, r], jnp.float32) * ROOM_PITCH, yaw)
 
     def reset_to(self, rng: jax.Array | None, xy: jax.Array, yaw: jax.Array | float = 0.0
                  ) -> State:
@@ -533,6 +539,12 @@ SKILL_VELOCITY_SCALE = 0.1
 (a fixed normalisation: they reach ~10 rad/s; the project's PPO does not normalise)."""
 
 
+def external_forces(data: mjx.Data) -> jax.Array:
+    """``float[nbody, 6]``: MuJoCo's ``cfrc_ext`` (contact and applied forces on each body),
+    filled by `Ant16Rooms.step` when ``contact_forces`` is set (0 otherwise)."""
+    return data._impl.cfrc_ext  # MJX 4 keeps it in the JAX implementation's data
+
+
 def ant_skill_sensors(obs: jax.Array) -> jax.Array:
     """What a skill sees, ``float32[..., 27]`` of ``obs[..., 29]``: torso z, quaternion and
     hinge angles, the torso's linear velocity, then its angular velocity and the hinge
@@ -550,7 +562,7 @@ def ant_skill_reward(state: State, next_state: State, action: jax.Array, velocit
     """Eq. 8: ``v·axis + c_h · I(healthy) − c_a Σ a² − c_f Σ clip(f_contact, ±1)²``.
 
     Brax's ant reward with the forward velocity replaced by the velocity along
-    ``axis``. ``f_contact`` is ``cfrc_ext`` (env built with ``contact_forces=True``;
+    ``axis``. ``f_contact`` is `external_forces` (env built with ``contact_forces=True``;
     otherwise it reads 0). A step that ends the episode (unhealthy or NaN) gets no
     healthy reward.
 
@@ -565,7 +577,7 @@ def ant_skill_reward(state: State, next_state: State, action: jax.Array, velocit
     """
     del state
     a = jnp.clip(action, -1.0, 1.0)
-    force = jnp.clip(next_state.pipeline_state.cfrc_ext, -1.0, 1.0)
+    force = jnp.clip(external_forces(next_state.pipeline_state), -1.0, 1.0)
     reward = (jnp.sum(velocity * axis) + HEALTHY_REWARD * (1.0 - next_state.done)
               - CTRL_COST * jnp.sum(a**2) - CONTACT_COST * jnp.sum(force**2))
     return jnp.where(jnp.isfinite(reward), reward, 0.0).astype(jnp.float32)
@@ -573,7 +585,7 @@ def ant_skill_reward(state: State, next_state: State, action: jax.Array, velocit
 
 ANT_SKILLS = SkillSpec(
     checkpoint="ant_primitives",
-    train_overrides=frozen(maze=False, contact_forces=True),
+    train_overrides=frozen(maze=False, contact_forces=True, reset_yaw=float(np.pi)),
     sensors=ant_skill_sensors,
     sensor_size=SENSOR_SIZE,
     planar_position=ant_skill_position,

@@ -97,7 +97,7 @@ import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-from envs_mjx.spec import AgentSettings, EnvSpec, TaskFamily, frozen
+from envs_mjx.spec import AgentSettings, EnvSpec, SkillSpec, TaskFamily, frozen
 
 NUM_ZONES = 8
 """Zones per layout: 2 per colour; zone i has colour `propositions[i // 2]`."""
@@ -539,6 +539,58 @@ def layout_pool(size: int, seed: int, zone_extent: float, robot_extent: float,
         chunks.append(np.concatenate([robot[ok, None], zones[ok]], axis=1))
         total += int(ok.sum())
     return np.concatenate(chunks)[:size]
+
+
+# ----------------------------------------------------------------------------- skills
+SKILL_PERP_COEF = 0.05
+"""c_per of Eq. 7 (c_v = 1)."""
+
+
+def zone_skill_sensors(obs: jax.Array) -> jax.Array:
+    """What a skill sees, ``float32[..., 12]`` of ``obs[..., 76]``: the robot sensors."""
+    return obs[..., :SENSOR_SIZE]
+
+
+def zone_skill_position(state: State) -> jax.Array:
+    """``float[2]``: the robot's (x, y), whose velocity the skills are rewarded for."""
+    return state.pipeline_state.qpos[:2]
+
+
+def zone_skill_reward(state: State, next_state: State, action: jax.Array, velocity: jax.Array,
+                      axis: jax.Array) -> jax.Array:
+    """Eq. 7: ``v·axis − 0.05 |v_perp|``, v_perp the component across the unit ``axis``.
+
+    Args:
+        state, next_state, action: the step (unused: the reward is the velocity's).
+        velocity: ``float[..., 2]``, world-frame velocity over the step (units per second).
+        axis: ``float[..., 2]``, the world-frame unit vector to move along.
+
+    Returns:
+        ``float32[...]``.
+    """
+    del state, next_state, action
+    v_dir = jnp.sum(velocity * axis, axis=-1)
+    v_perp = velocity[..., 0] * axis[..., 1] - velocity[..., 1] * axis[..., 0]
+    return (v_dir - SKILL_PERP_COEF * jnp.abs(v_perp)).astype(jnp.float32)
+
+
+ZONE_SKILLS = SkillSpec(
+    checkpoint="zone_primitives",
+    train_overrides=frozen(zones=False, walls=False),
+    sensors=zone_skill_sensors,
+    sensor_size=SENSOR_SIZE,
+    planar_position=zone_skill_position,
+    reward=zone_skill_reward,
+    episode_length=300,
+    # App. G.4 (γ 0.998, lr 1e-3, (64, 64), minibatch 256), λ 0.97, 10 epochs; the
+    # batch shape chosen for a 2-core CPU.
+    ppo=frozen(num_envs=128, rollout_len=64, total_steps=4_000_000, epochs=10,
+               minibatches=32, gamma=0.998, gae_lambda=0.97, clip_eps=0.2, ent_coef=0.0,
+               vf_coef=0.5, lr=1e-3, lr_schedule="linear", max_grad_norm=0.5,
+               policy_hidden=(64, 64), value_hidden=(64, 64), activation="tanh",
+               init_log_std=-0.5),
+)
+"""ZoneEnv's primitive skills (App. G.2, Eq. 7), trained without zones or walls."""
 
 
 # ----------------------------------------------------------------------------- spec

@@ -1,23 +1,29 @@
-"""Throughput of ZoneEnv next to the bare MJX physics of the same model.
+"""Throughput of an MJX environment next to the bare MJX physics of the same model.
 
 For each batch size, three loops run in the same process, each a jitted
 `lax.scan` of `--steps` env steps over `jax.vmap`ped instances, with one fixed
 random action per instance:
 
-* `bare`: `n_substeps` × `mjx.step` on ZoneEnv's own MJX model (the physics
+* `bare`: `n_substeps` × `mjx.step` on the env's own MJX model (the physics
   alone);
-* `env`: `ZoneEnv.step` (physics + wall clamp + sensors + lidar) and `labels`;
+* `env`: the env's `step` (ZoneEnv: physics + wall clamp + sensors + lidar;
+  Ant16Rooms: physics + health and NaN checks + observation) and `labels`;
 * `env+reset`: the same inside `gcrl_ltl.wrappers.EpisodeWrapper`, which
   computes a fresh reset (layout, observation) every step and selects it on
   `done` (with `--episode-length` steps per episode).
 
 Prints env steps/s of each (best of 3 interleaved rounds) and the ratios.
-With `--variants`, also the bare physics of the alternatives that ZoneEnv's
-MJX settings were chosen against (walls as joint limits or as boxes in
-contact, solvers, integrators). Usage:
+With `--variants`, also the bare physics of the alternatives that the env's
+MJX settings were chosen against (ZoneEnv: walls as joint limits or as boxes
+in contact, solvers, integrators; Ant16Rooms: which geoms collide with the
+maze, broad phase, friction, solver iterations, substeps). The Ant starts at
+random free points of the maze (`--env ant16rooms`), so that some touch walls.
+Usage:
 
     python scripts/bench_envs.py --batch 1024 4096 16384 --steps 20
     python scripts/bench_envs.py --batch 4096 --variants
+    python scripts/bench_envs.py --env ant16rooms --batch 1024 4096 --steps 10
+    python scripts/bench_envs.py --env ant16rooms --batch 1024 --variants
 """
 
 from __future__ import annotations
@@ -28,8 +34,10 @@ import time
 import jax
 import jax.numpy as jnp
 import mujoco
+import numpy as np
 from mujoco import mjx
 
+from envs_mjx.ant16rooms import Ant16Rooms, inside_boxes
 from envs_mjx.zones import ZoneEnv
 from gcrl_ltl.wrappers import EpisodeWrapper
 
@@ -105,10 +113,50 @@ def bench_variants(batch: int, steps: int, seed: int, repeats: int) -> dict[str,
     return _best_rates(loops, actions, steps, repeats)
 
 
+def ant_starts(env: Ant16Rooms, batch: int, seed: int):
+    """Batched Ant states at random free points of the maze (torso ≥ 0.5 from every box)."""
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(-4.0, 32.0, (8 * batch, 2)).astype(np.float32)
+    xy = xy[~inside_boxes(xy, margin=0.5)][:batch]
+    keys = jax.random.split(jax.random.PRNGKey(seed), batch)
+    return jax.jit(jax.vmap(env.reset_to))(keys, jnp.asarray(xy))
+
+
+def bench_ant_variants(batch: int, steps: int, seed: int, repeats: int) -> dict[str, float]:
+    """Bare-physics env steps/s of the Ant's alternative MJX settings at one batch size."""
+    variants = {
+        "open floor (no maze)": dict(maze=False),
+        "chosen: maze, torso collides, pairs 4": {},
+        "maze, torso, frictionless walls": dict(wall_condim=1),
+        "maze, torso, all 68 pairs (no broad phase)": dict(max_geom_pairs=-1),
+        "maze, torso + feet, pairs 8": dict(colliders="torso_feet", max_geom_pairs=8),
+        "maze, torso + feet, all pairs": dict(colliders="torso_feet", max_geom_pairs=-1),
+        "maze, all geoms, pairs 8": dict(colliders="all", max_geom_pairs=8),
+        "maze, torso, Newton 4 iterations": dict(iterations=4),
+        "maze, torso, CG 4 iterations": dict(solver="CG", iterations=4),
+        "maze, torso, 10 substeps of 0.005 s": dict(timestep=0.005, n_substeps=10),
+    }
+    actions = jax.random.uniform(jax.random.PRNGKey(seed + 1), (batch, 8), jnp.float32, -1, 1)
+    starts = ant_starts(Ant16Rooms(), batch, seed).pipeline_state
+    loops = {}
+    for name, overrides in variants.items():
+        env = Ant16Rooms(**overrides)
+        data0 = mjx.make_data(env.mjx_model)
+        data = jax.vmap(lambda q, v, d0=data0: d0.replace(qpos=q, qvel=v))(starts.qpos,
+                                                                           starts.qvel)
+        loops[name] = (jax.vmap(_bare_step(env.mjx_model, env.config.n_substeps)), data)
+    return _best_rates(loops, actions, steps, repeats)
+
+
+def make_env(name: str):
+    """The benchmarked env: `zones` (ZoneEnv) or `ant16rooms` (Ant16Rooms)."""
+    return {"zones": ZoneEnv, "ant16rooms": Ant16Rooms}[name]()
+
+
 def bench(batch: int, steps: int, episode_length: int, seed: int,
-          repeats: int) -> dict[str, float]:
+          repeats: int, env_name: str = "zones") -> dict[str, float]:
     """Env steps/s of the three loops at one batch size."""
-    env = ZoneEnv()
+    env = make_env(env_name)
     model = env.mjx_model
     key_reset, key_act = jax.random.split(jax.random.PRNGKey(seed))
     keys = jax.random.split(key_reset, batch)
@@ -122,8 +170,12 @@ def bench(batch: int, steps: int, episode_length: int, seed: int,
         return step
 
     wrapped = EpisodeWrapper(env, episode_length)
-    states = jax.jit(jax.vmap(env.reset))(keys)
-    wstates = jax.jit(jax.vmap(wrapped.reset))(keys)
+    if env_name == "ant16rooms":
+        states = ant_starts(env, batch, seed)
+        wstates = jax.jit(jax.vmap(wrapped.start))(states, keys)
+    else:
+        states = jax.jit(jax.vmap(env.reset))(keys)
+        wstates = jax.jit(jax.vmap(wrapped.reset))(keys)
     zero = jnp.zeros(batch, jnp.int32)
     loops = {
         "bare": (jax.vmap(_bare_step(model, env.config.n_substeps)), states.pipeline_state),
@@ -135,6 +187,7 @@ def bench(batch: int, steps: int, episode_length: int, seed: int,
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--env", choices=("zones", "ant16rooms"), default="zones")
     parser.add_argument("--batch", type=int, nargs="+", default=[1024, 4096, 16384])
     parser.add_argument("--steps", type=int, default=20, help="timed env steps per loop")
     parser.add_argument("--episode-length", type=int, default=1000)
@@ -143,20 +196,27 @@ def main() -> None:
     parser.add_argument("--variants", action="store_true",
                         help="bare physics of the alternative MJX settings instead")
     args = parser.parse_args()
-    env = ZoneEnv()
+    env = make_env(args.env)
     print(f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), "
           f"jax {jax.__version__}, seed {args.seed}")
-    print(f"ZoneEnv: {env.config.n_substeps} x {env.config.timestep} s physics steps, "
-          f"integrator {env.config.integrator}, walls {env.config.walls} (clamp, no contacts)")
+    c = env.config
+    if args.env == "zones":
+        print(f"ZoneEnv: {c.n_substeps} x {c.timestep} s physics steps, integrator "
+              f"{c.integrator}, walls {c.walls} (clamp, no contacts)")
+    else:
+        print(f"Ant16Rooms: {c.n_substeps} x {c.timestep} s physics steps, {c.solver} "
+              f"{c.iterations} it / {c.ls_iterations} ls, maze {c.maze}, colliders "
+              f"{c.colliders}, max_geom_pairs {c.max_geom_pairs}, wall condim {c.wall_condim}")
+    variants = bench_variants if args.env == "zones" else bench_ant_variants
     if args.variants:
         for batch in args.batch:
-            for name, rate in bench_variants(batch, args.steps, args.seed, args.repeats).items():
-                print(f"batch {batch:>6}  {name:<38} {rate:>9.0f} env steps/s", flush=True)
+            for name, rate in variants(batch, args.steps, args.seed, args.repeats).items():
+                print(f"batch {batch:>6}  {name:<44} {rate:>9.0f} env steps/s", flush=True)
         return
     print(f"{'batch':>6} {'bare':>10} {'env':>10} {'env+reset':>10} {'env/bare':>9} "
           f"{'env+reset/bare':>15}   (env steps/s)")
     for batch in args.batch:
-        r = bench(batch, args.steps, args.episode_length, args.seed, args.repeats)
+        r = bench(batch, args.steps, args.episode_length, args.seed, args.repeats, args.env)
         print(f"{batch:>6} {r['bare']:>10.0f} {r['env']:>10.0f} {r['env+reset']:>10.0f} "
               f"{r['env'] / r['bare']:>9.2f} {r['env+reset'] / r['bare']:>15.2f}", flush=True)
 

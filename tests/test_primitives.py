@@ -1,4 +1,5 @@
-"""ZoneEnv primitives: Eq. 7 reward, training episodes, discrete-action wrapper, weights."""
+"""Primitive skills: commands, Eq. 7 / Eq. 8 rewards, training episodes, the discrete-action
+wrapper (4 primitives or 16 mixes), weights."""
 
 from __future__ import annotations
 
@@ -9,8 +10,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from envs_mjx.zones import FAR, ZoneEnv
+from envs_mjx import ant16rooms as ant
+from envs_mjx.zones import FAR, ZONE_SKILLS, ZoneEnv, zone_skill_reward
 from gcrl_ltl import checkpoint as ck
+from gcrl_ltl import nn
 from gcrl_ltl import primitives as P
 from gcrl_ltl.wrappers import STEPS
 
@@ -20,37 +23,120 @@ def policy():
     return P.load_primitives()[0]
 
 
-def test_reward_eq7_signs_and_units():
+# ----------------------------------------------------------------------------- commands
+def test_commands_and_axes():
+    np.testing.assert_array_equal(P.single_commands(), np.eye(4))
+    mixes = P.mix_commands()
+    assert mixes.shape == (16, 4)
+    np.testing.assert_allclose(mixes[1:].sum(1), 1.0)
+    np.testing.assert_array_equal(mixes[[1, 2, 4, 8]], np.eye(4))
+    assert P.command_names(mixes)[:6] == ["none", "up", "down", "up+down", "left", "up+left"]
+    axes = np.asarray(P.command_axis(mixes))
+    s = 1 / np.sqrt(2)
+    np.testing.assert_allclose(axes[[1, 2, 4, 8]], P.AXES, atol=1e-7)
+    np.testing.assert_allclose(axes[[5, 6, 9, 10]], [[s, s], [-s, s], [s, -s], [-s, -s]],
+                               atol=1e-6)
+    np.testing.assert_allclose(axes[[0, 3, 12, 15]], 0.0)
+    np.testing.assert_allclose(axes[7], [0, 1], atol=1e-7)  # up + down + left = left
+
+
+# ----------------------------------------------------------------------------- rewards
+def test_zone_reward_eq7_signs_and_units():
     v = jnp.asarray([[1.0, 0.0], [1.0, 0.0], [1.0, 0.0], [0.0, -2.0], [0.5, 0.5]])
-    k = jnp.asarray([0, 1, 2, 3, 2])
-    np.testing.assert_allclose(np.asarray(P.primitive_reward(v, k)),
+    axis = jnp.asarray(P.AXES)[jnp.asarray([0, 1, 2, 3, 2])]
+    np.testing.assert_allclose(np.asarray(zone_skill_reward(None, None, None, v, axis)),
                                [1.0, -1.0, -0.05, 2.0, 0.5 - 0.025], rtol=1e-6)
 
 
-def test_primitive_obs_and_actions_broadcast(policy):
+def test_ant_reward_eq8_terms():
+    env = ant.Ant16Rooms(maze=False)
+    s = env.reset_to(None, jnp.zeros(2))
+    v = jnp.asarray([1.0, 0.0])
+    for k, expected in enumerate((1.0, -1.0, 0.0, 0.0)):  # moving +x at 1 m/s
+        r = ant.ant_skill_reward(s, s, jnp.zeros(8), v, jnp.asarray(P.AXES[k]))
+        assert float(r) == pytest.approx(expected + ant.HEALTHY_REWARD)
+    up = jnp.asarray(P.AXES[0])
+    assert float(ant.ant_skill_reward(s, s, jnp.full(8, 2.0), v, up)) == pytest.approx(
+        2.0 - 8 * ant.CTRL_COST)                        # actions clipped to ±1
+    forces = ant.external_forces(s.pipeline_state)
+    pushed = s.replace(pipeline_state=s.pipeline_state.tree_replace(
+        {"_impl.cfrc_ext": jnp.full_like(forces, -3.0)}))
+    n = forces.size
+    assert float(ant.ant_skill_reward(s, pushed, jnp.zeros(8), v, up)) == pytest.approx(
+        2.0 - n * ant.CONTACT_COST)                     # forces clipped to ±1
+    fallen = s.replace(done=jnp.ones(()))
+    assert float(ant.ant_skill_reward(s, fallen, jnp.zeros(8), v, up)) == pytest.approx(1.0)
+
+
+def test_ant_training_env_rewards_the_commanded_direction():
+    """Through the training env's transition (no physics): the torso moved +x at 1 m/s."""
+    base = ant.Ant16Rooms(**ant.ANT_SKILLS.train_overrides)
+    env = P.PrimitiveTrainingEnv(base, ant.ANT_SKILLS, commands=P.mix_commands())
+    assert env.observation_size == 31 and env.episode_length == 1000
+    s0 = base.reset_to(None, jnp.zeros(2))
+    s1 = base.reset_to(None, jnp.asarray([base.dt, 0.0]))
+    s = 1 / np.sqrt(2)
+    for row, v_dir in ((1, 1.0), (2, -1.0), (4, 0.0), (8, 0.0), (5, s), (10, -s), (3, 0.0)):
+        state = s0.replace(info={P.DIRECTION: jnp.int32(row)})
+        nxt, reward, term = env.transition(state, s1, jnp.zeros(8), jax.random.PRNGKey(0))
+        assert float(reward) == pytest.approx(v_dir + 1.0, abs=1e-5), row
+        assert not bool(term)
+        np.testing.assert_array_equal(np.asarray(nxt.obs[27:]), P.mix_commands()[row])
+        np.testing.assert_allclose(np.asarray(nxt.obs[:27]),
+                                   np.asarray(ant.ant_skill_sensors(s1.obs)))
+
+
+def test_ant_skill_sensors_are_proprioception():
+    obs = jnp.arange(29, dtype=jnp.float32)
+    sensors = np.asarray(ant.ant_skill_sensors(obs))
+    assert sensors.shape == (27,) and ant.ANT_SKILLS.sensor_size == 27
+    np.testing.assert_array_equal(sensors[:16], np.arange(2, 18))      # no x, y
+    np.testing.assert_allclose(sensors[16:], 0.1 * np.arange(18, 29), rtol=1e-6)
+
+
+# ----------------------------------------------------------------------------- ZoneEnv skills
+def test_zone_obs_and_actions_broadcast(policy):
     obs = jax.random.normal(jax.random.PRNGKey(0), (3, 76))
-    inp = P.primitive_obs(obs, jnp.asarray([0, 2, 3]))
+    inp = P.skill_obs(ZONE_SKILLS, obs, jnp.eye(4)[jnp.asarray([0, 2, 3])])
     assert inp.shape == (3, 16)
     np.testing.assert_array_equal(np.asarray(inp[:, 12:]), np.eye(4)[[0, 2, 3]])
     np.testing.assert_array_equal(np.asarray(inp[:, :12]), np.asarray(obs[:, :12]))
-    all4 = P.primitive_actions(policy, obs, temperature=1.5)
+    all4 = P.command_actions(policy, ZONE_SKILLS, obs, P.single_commands(), temperature=1.5)
     assert all4.shape == (3, 4, 2) and float(jnp.abs(all4).max()) <= 1.0
     for k in range(4):
-        np.testing.assert_allclose(np.asarray(P.primitive_action(policy, obs, k, 1.5)),
-                                   np.asarray(all4[:, k]), atol=1e-6)
+        one = P.skill_action(policy, ZONE_SKILLS, obs, jnp.eye(4)[k], 1.5)
+        np.testing.assert_allclose(np.asarray(one), np.asarray(all4[:, k]), atol=1e-6)
 
-    @jax.jit
-    def combined(o, k1, k2):
-        return P.combined_action(policy, o, k1, k2, temperature=1.5)
 
-    unit = P.primitive_actions(policy, obs)  # temperature 1: the clipped means
+def test_committed_zone_primitives_act_as_before(policy):
+    """The ZoneEnv actions are the old code's: clip(T · clip(MLP(sensors ⊕ one-hot), ±1), ±1)."""
+    obs = 2.0 * jax.random.normal(jax.random.PRNGKey(3), (64, 76))
+    inp = jnp.concatenate([jnp.repeat(obs[:, None, :12], 4, 1),
+                           jnp.broadcast_to(jnp.eye(4), (64, 4, 4))], -1)
+    ref = jnp.clip(1.5 * jnp.clip(nn.apply(policy, inp, "tanh"), -1, 1), -1, 1)
+    env = P.PrimitiveActionEnv(ZoneEnv(), policy, temperature=1.5)
+    assert env.skills is ZONE_SKILLS
+    np.testing.assert_array_equal(np.asarray(env.primitive_actions(obs)), np.asarray(ref))
+    unit = jnp.clip(nn.apply(policy, inp, "tanh"), -1, 1)
     expected = np.clip(1.5 * np.asarray(unit[:, 0] + unit[:, 3]), -1, 1)
-    np.testing.assert_allclose(np.asarray(combined(obs, jnp.int32(0), jnp.int32(3))), expected,
+    got = jax.jit(env.combined_action)(obs, jnp.int32(0), jnp.int32(3))
+    np.testing.assert_allclose(np.asarray(got), expected, atol=1e-6)
+
+
+def test_torque_mix_is_the_weighted_sum_of_singles(policy):
+    obs = jax.random.normal(jax.random.PRNGKey(1), (5, 76))
+    mixes = P.mix_commands()
+    got = P.command_actions(policy, ZONE_SKILLS, obs, mixes, 1.0, mix="torque")
+    singles = P.command_actions(policy, ZONE_SKILLS, obs, P.single_commands(), 1.0)
+    np.testing.assert_allclose(np.asarray(got),
+                               np.clip(np.einsum("ck,nka->nca", mixes, singles), -1, 1),
                                atol=1e-6)
+    with pytest.raises(ValueError):
+        P.command_actions(policy, ZONE_SKILLS, obs, mixes, mix="sum")
 
 
-def test_training_env_reward_and_obs():
-    env = P.PrimitiveTrainingEnv()
+def test_zone_training_env_reward_and_obs():
+    env = P.PrimitiveTrainingEnv(ZoneEnv(**ZONE_SKILLS.train_overrides), ZONE_SKILLS)
     assert env.observation_size == 16 and not env.discrete_actions
     state = jax.jit(env.reset)(jax.random.PRNGKey(0))
     assert state.obs.shape == (16,) and 0 <= int(state.info[STEPS]) < 300
@@ -60,15 +146,17 @@ def test_training_env_reward_and_obs():
     for k, sign in ((0, 1.0), (1, -1.0), (2, -0.05), (3, -0.05)):  # moving +x at 1 m/s
         s0 = base.reset_to(None, np.full((8, 2), FAR, np.float32), jnp.zeros(2), jnp.float32(0))
         s0 = s0.replace(pipeline_state=s0.pipeline_state.replace(qvel=jnp.asarray([1.0, 0, 0])),
-                        obs=P.primitive_obs(s0.obs, k), info={**s0.info, P.DIRECTION: k})
+                        obs=P.skill_obs(ZONE_SKILLS, s0.obs, jnp.eye(4)[k]),
+                        info={**s0.info, P.DIRECTION: jnp.int32(k)})
         s1 = step(env.start(s0, jax.random.PRNGKey(1)), jnp.zeros(2))
         v = float(s1.pipeline_state.qpos[0]) / base.dt
         assert 0.9 < v < 1.0  # damped a little over one step
         assert float(s1.reward) == pytest.approx(sign * v, rel=1e-4)
 
 
-def test_training_env_switches_direction():
-    env = P.PrimitiveTrainingEnv(switch_prob=1.0, episode_length=300)
+def test_training_env_switches_command():
+    env = P.PrimitiveTrainingEnv(ZoneEnv(**ZONE_SKILLS.train_overrides), ZONE_SKILLS,
+                                 switch_prob=1.0)
     states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), 16))
     after = jax.jit(jax.vmap(env.step))(states, jnp.zeros((16, 2)))
     changed = np.asarray(after.info[P.DIRECTION]) != np.asarray(states.info[P.DIRECTION])
@@ -103,11 +191,25 @@ def test_discrete_wrapper_moves_along_axes(policy):
     assert env.step_continuous(s, a).obs.shape == (76,)
 
 
+def test_mixed_action_set(policy):
+    env = P.PrimitiveActionEnv(ZoneEnv(), policy, 1.0, commands=P.mix_commands(), mix="torque")
+    assert env.action_size == 16
+    obs = jax.random.normal(jax.random.PRNGKey(2), (76,))
+    acts = env.primitive_actions(obs)
+    assert acts.shape == (16, 2)
+    np.testing.assert_allclose(np.asarray(acts[0]), 0.0)                # no primitive
+    single = env.primitive_actions(obs)[jnp.asarray([1, 2, 4, 8])]
+    np.testing.assert_allclose(np.asarray(acts[5]), np.clip(0.5 * (single[0] + single[2]),
+                                                            -1, 1), atol=1e-6)
+
+
+# ----------------------------------------------------------------------------- weights
 def test_save_load_roundtrip(tmp_path, policy):
     path = tmp_path / "prims"
-    P.save_primitives(path, policy, {"note": "test"})
+    P.save_primitives(path, policy, ZONE_SKILLS, ZoneEnv(), {"note": "test"})
     loaded, meta = P.load_primitives(path)
     assert meta["directions"] == list(P.DIRECTIONS) and meta["note"] == "test"
+    assert meta["kind"] == P.KIND and meta["observation_size"] == 16
     for a, b in zip(jax.tree.leaves(loaded), jax.tree.leaves(policy), strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     ck.save_checkpoint(tmp_path / "other", {"policy": policy}, {"kind": "agent"})
@@ -124,9 +226,17 @@ def test_committed_weights_small_and_described():
     assert all(steady[name]["v_dir"] > 1.0 for name in P.DIRECTIONS)
 
 
+def test_skill_ppo_config():
+    cfg = P.skill_ppo_config(ZONE_SKILLS, seed=3)
+    assert cfg.total_steps == 4_000_000 and cfg.policy_hidden == (64, 64) and cfg.seed == 3
+    assert P.skill_ppo_config(ant.ANT_SKILLS, 1000).total_steps == 1000
+    assert P.skills_of(ZoneEnv) is ZONE_SKILLS and P.skills_of(ant.Ant16Rooms) is ant.ANT_SKILLS
+
+
 @pytest.mark.slow
 def test_training_smoke():
-    cfg = P.primitive_ppo_config(total_steps=2 * 8 * 16)
+    cfg = P.skill_ppo_config(ZONE_SKILLS, total_steps=2 * 8 * 16)
     cfg = dataclasses.replace(cfg, num_envs=8, rollout_len=16, minibatches=2, epochs=1)
-    policy, log = P.train_primitives(cfg, log_every=1)
+    env = ZoneEnv(**ZONE_SKILLS.train_overrides)
+    policy, log = P.train_primitives(env, ZONE_SKILLS, cfg, log_every=1)
     assert log["env_steps"] == 256 and policy[0]["w"].shape == (16, 64)
