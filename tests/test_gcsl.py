@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from scipy.sparse.csgraph import floyd_warshall as scipy_floyd_warshall
 
-from gcrl_ltl.gcsl import GCSLConfig, make_gcsl_trainer
+from gcrl_ltl import nn
+from gcrl_ltl.gcsl import Batch, GCSLConfig, gcsl_loss, make_gcsl_trainer
 from gcrl_ltl.gcsl_data import (
     UNCENSORED,
     Steps,
@@ -18,6 +19,8 @@ from gcrl_ltl.gcsl_data import (
     sample_rows,
 )
 from gcrl_ltl.goal_graph import floyd_warshall, graph_step, plan_episode
+from gcrl_ltl.networks import init_params, make_networks
+from gcrl_ltl.ppo import PPOConfig
 from gcrl_ltl.values import goal_value_table, policy_log_probs_all_goals, q_all_goals
 
 A, B, C = 0, 1, 2
@@ -178,6 +181,39 @@ def test_replay_buffer_ring_wraps_and_samples_only_filled_slots():
     assert set(np.asarray(sample(jax.random.key(1), buf, 1000)[1])) == {0, 1, 2}
     with pytest.raises(ValueError, match="cannot insert"):
         buffer_insert(buf, _trajectories(5, 6, 7, 8))
+
+
+def test_gcsl_loss_by_hand():
+    base_size, n_goals, n_act = 3, 2, 4
+    gv = jnp.eye(n_goals)
+    nets = make_networks(base_size + n_goals, n_act, True,
+                         PPOConfig(policy_hidden=(5,), value_hidden=(5,), q_hidden=(5,)))
+    params = init_params(nets, jax.random.key(0))
+    params["policy"][-1]["w"] = params["policy"][-1]["w"] * 100.0  # a non-uniform policy
+    rng = np.random.default_rng(0)
+    base = rng.normal(size=(4, base_size)).astype(np.float32)
+    goal, action = np.array([0, 1, 1, 0]), np.array([3, 0, 2, 1])
+    valid = np.array([True, True, False, True])
+    target = np.array([[1.0, 0.0], [0.9, 0.0], [0.0, 0.81], [0.0, 0.0]], np.float32)
+    mask = np.array([[True, True], [True, False], [True, True], [False, False]])
+    obs = np.concatenate([base, np.eye(n_goals)[goal]], -1)
+    batch = Batch(jnp.asarray(obs), jnp.asarray(action), jnp.asarray(valid), jnp.asarray(base),
+                  jnp.asarray(action), jnp.asarray(target), jnp.asarray(mask))
+    total, info = jax.jit(gcsl_loss, static_argnums=2)(params, batch, nets, gv)
+    logp = np.asarray(jax.nn.log_softmax(nn.apply(params["policy"], jnp.asarray(obs))))
+    nll = -np.mean(logp[np.arange(4), action][valid])
+    v = np.zeros((4, n_goals))
+    q = np.zeros((4, n_goals))
+    for g in range(n_goals):
+        obs_g = jnp.asarray(np.concatenate([base, np.tile(np.eye(n_goals)[g], (4, 1))], -1))
+        v[:, g] = np.asarray(nn.apply(params["value"], obs_g))[:, 0]
+        q[:, g] = np.asarray(nn.apply(params["q"], obs_g))[np.arange(4), action]
+    v_loss = 0.5 * np.mean(np.square(v - target)[mask])
+    q_loss = 0.5 * np.mean(np.square(q - target)[mask])
+    np.testing.assert_allclose([info.policy_nll, info.value, info.q], [nll, v_loss, q_loss],
+                               rtol=1e-4)
+    np.testing.assert_allclose(total, nll + v_loss + q_loss, rtol=1e-4)
+    assert nll > 0.1
 
 
 # ----------------------------------------------------------------------------- learning
