@@ -195,3 +195,12 @@ def test_idle_unhealthy_and_nan(physics):
     assert np.abs(qpos[5, -1, :2]).max() < 0.2 and 0.2 < qpos[5, -1, 2] < 1.0
     assert done[6, 0] == 1.0                        # z = 1.5 after the first step
     assert done[7].all() and np.all(obs[7] == 0.0)  # NaN physics: done, obs zeroed
+
+
+def test_plot_ant16rooms(tmp_path):
+    from gcrl_ltl.plotting import plot_ant16rooms
+
+    xy = np.stack([np.linspace(0, 18, 50), np.zeros(50)], 1)
+    path = plot_ant16rooms(A.maze_layout(), xy, tmp_path / "maze.png", "F room_0_2")
+    assert (tmp_path / "maze.png").stat().st_size > 1000 and path.endswith("maze.png")
+    plot_ant16rooms({}, xy, tmp_path / "default.png")

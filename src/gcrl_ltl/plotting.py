@@ -162,3 +162,53 @@ def draw_zones(layout: dict, positions: np.ndarray, path: str | os.PathLike,
     """ZoneEnv's picture of one episode (its spec's ``draw``): `plot_zones` of
     ``layout["zones"]`` and the robot positions float[T, 2]."""
     return plot_zones(layout["zones"], positions, path, title)
+
+
+# ----------------------------------------------------------------------- Ant-16rooms
+def plot_ant16rooms(
+    layout: dict | None,
+    positions: np.ndarray,
+    path: str | os.PathLike,
+    title: str | None = None,
+    label_radius: float = 1.0,
+) -> str:
+    """Draws the 16-room maze from above, the room centres and the ant's path (Fig. 14).
+
+    Args:
+      layout: ``{"walls": float[W, 4], "obstacles": float[K, 4], "rooms": float[16, 2]}``,
+        rectangles as (cx, cy, hx, hy) and room centres (x, y) in `PROPOSITIONS` order
+        (`envs_mjx.ant16rooms.maze_layout()`; None or empty draws that maze).
+      positions: float[T, 2] torso positions (x, y) over time; the first is the start.
+      path: PNG file to write.
+      title: optional title (e.g. the formula).
+      label_radius: radius of the discs around the room centres where a room's
+        proposition holds.
+
+    Returns:
+      The path written.
+    """
+    from matplotlib.patches import Circle, Rectangle
+
+    if not layout:
+        from envs_mjx.ant16rooms import maze_layout
+
+        layout = maze_layout()
+    fig, ax = new_axes(size_in=6.0, title=title)
+    for key, colour in (("walls", "dimgrey"), ("obstacles", "black")):
+        for cx, cy, hx, hy in np.asarray(layout[key], float).reshape(-1, 4):
+            ax.add_patch(Rectangle((cx - hx, cy - hy), 2 * hx, 2 * hy, facecolor=colour,
+                                   edgecolor=colour, linewidth=0, zorder=2))
+    rooms = np.asarray(layout["rooms"], float).reshape(-1, 2)
+    side = int(round(np.sqrt(len(rooms))))
+    for i, (x, y) in enumerate(rooms):
+        ax.add_patch(Circle((x, y), label_radius, facecolor="none", edgecolor="tab:green",
+                            linestyle="--", linewidth=1.0, zorder=3))
+        ax.text(x, y, f"({i // side},{i % side})", ha="center", va="center", fontsize=7,
+                color="tab:green", zorder=3)
+    draw_path(ax, np.asarray(positions, float).reshape(-1, 2))
+    boxes = np.asarray(layout["walls"], float).reshape(-1, 4)
+    lo = (boxes[:, :2] - boxes[:, 2:]).min(0)
+    hi = (boxes[:, :2] + boxes[:, 2:]).max(0)
+    ax.set_xlim(lo[0] - 0.5, hi[0] + 0.5)
+    ax.set_ylim(lo[1] - 0.5, hi[1] + 0.5)
+    return save(fig, path)
