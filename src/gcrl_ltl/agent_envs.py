@@ -102,10 +102,10 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
     settings = spec.agent
     base = envs_mjx.make(name, **{**(env_config or {}), **overrides})
     if primitives:
-        from gcrl_ltl.primitives import PrimitiveActionEnv, load_primitives
+        from gcrl_ltl.primitives import PrimitiveActionEnv
 
-        policy, _ = load_primitives(resolve(primitives))
-        env = PrimitiveActionEnv(base, policy, settings.primitive_temperature)
+        env = PrimitiveActionEnv.from_checkpoint(base, resolve(primitives),
+                                                 settings.primitive_temperature)
     else:
         env = base
     act = _acting(env, combine=bool(primitives) and settings.combine_when_avoiding)

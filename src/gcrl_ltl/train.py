@@ -42,10 +42,10 @@ def build_env(env_cfg: C.EnvConfig, on_reach: str = "terminate") -> GoalEnv:
     base = envs_mjx.make(env_cfg.name, **dict(env_cfg.config))
     if env_cfg.primitives:
         from gcrl_ltl.agent_envs import resolve
-        from gcrl_ltl.primitives import PrimitiveActionEnv, load_primitives
+        from gcrl_ltl.primitives import PrimitiveActionEnv
 
-        policy, _ = load_primitives(resolve(env_cfg.primitives))
-        base = PrimitiveActionEnv(base, policy, env_cfg.primitive_temperature)
+        base = PrimitiveActionEnv.from_checkpoint(base, resolve(env_cfg.primitives),
+                                                  env_cfg.primitive_temperature)
     return GoalEnv(base, env_cfg.episode_length, goal_dim=env_cfg.goal_dim,
                    goal_seed=env_cfg.goal_seed, on_reach=on_reach)
 
