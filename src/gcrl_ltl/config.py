@@ -43,6 +43,9 @@ class EnvConfig:
     env's actions are the 4 primitives of :mod:`gcrl_ltl.primitives` (ZoneEnv)."""
     primitive_temperature: float = 1.25
     """Action scale of the primitives in training (the reference's 1.25)."""
+    goal_props: tuple[str, ...] = ()
+    """Propositions that training episodes draw their goal from; empty = all. The values
+    of the others are still learned from hindsight (e.g. rooms that can never hold)."""
 
 
 @dataclass(frozen=True)
@@ -161,6 +164,7 @@ def _rules() -> dict[str, V.Rule]:
         "gcsl.gamma": V.unit_interval(open_low=True), "gcsl.graph_budget": unit,
         "gcsl.j0_fraction": unit, "gcsl.censor_horizon": V.at_least(0),
         "gcsl.seed": V.at_least(0), "gcsl.activation": V.one_of(*ACTIVATIONS),
+        "gcsl.max_hindsight": V.at_least(0),
         **{f"gcsl.{k}": V.widths() for k in ("policy_hidden", "value_hidden", "q_hidden",
                                               "goal_value_hidden")},
     })
@@ -272,7 +276,8 @@ def _get(cfg: Any, name: str) -> Any:
 def parse_value(text: str, like: Any) -> Any:
     """Parse ``text`` to the type of ``like`` (the value it replaces).
 
-    bool: ``true/false/1/0/yes/no``; int: also ``3e6``; tuple: ``128,128`` or ``(128, 128)``;
+    bool: ``true/false/1/0/yes/no``; int: also ``3e6``; tuple: ``128,128`` or ``(128, 128)``
+    (of ints, or of names such as ``room_0_1,room_0_2``);
     str: as is; anything else (None, a new mapping entry): a Python literal, else the string.
     """
     if isinstance(like, bool):
@@ -289,7 +294,11 @@ def parse_value(text: str, like: Any) -> Any:
         return float(text)
     if isinstance(like, tuple):
         body = text.strip().strip("()[]")
-        return tuple(int(x) for x in body.split(",") if x.strip())
+        items = [x.strip().strip("'\"") for x in body.split(",") if x.strip()]
+        if like and all(isinstance(x, str) for x in like) or not all(
+                x.lstrip("-").isdigit() for x in items):
+            return tuple(items)
+        return tuple(int(x) for x in items)
     if isinstance(like, str):
         return text
     try:

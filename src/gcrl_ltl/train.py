@@ -47,7 +47,8 @@ def build_env(env_cfg: C.EnvConfig, on_reach: str = "terminate") -> GoalEnv:
         base = PrimitiveActionEnv.from_checkpoint(base, resolve(env_cfg.primitives),
                                                   env_cfg.primitive_temperature)
     return GoalEnv(base, env_cfg.episode_length, goal_dim=env_cfg.goal_dim,
-                   goal_seed=env_cfg.goal_seed, on_reach=on_reach)
+                   goal_seed=env_cfg.goal_seed, on_reach=on_reach,
+                   goal_props=env_cfg.goal_props or None)
 
 
 def _progress(total: int, initial: int, enabled: bool):
