@@ -34,6 +34,7 @@ _quiet.install()
 _REGISTRY: dict[str, str] = {
     "letters": "envs_mjx.letters:LetterWorld",
     "zones": "envs_mjx.zones:ZoneEnv",
+    "ant16rooms": "envs_mjx.ant16rooms:Ant16Rooms",
 }
 
 

@@ -79,7 +79,7 @@ import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-from envs_mjx.spec import SkillSpec, frozen
+from envs_mjx.spec import AgentSettings, EnvSpec, SkillSpec, TaskFamily, frozen
 
 ROOMS = 4
 """Rooms per row and per column."""
@@ -368,6 +368,9 @@ class Ant16Rooms(Env):
     quaternion); `state.info` is empty, and `step` keeps any entries wrappers add.
     """
 
+    discrete_actions = False
+    """Whether `step` takes an int action (the trainers read it)."""
+
     def __init__(self, config: Ant16RoomsConfig | None = None, **overrides):
         """Builds the environment and compiles the MJX model.
 
@@ -598,3 +601,89 @@ ANT_SKILLS = SkillSpec(
                init_log_std=-0.5),
 )
 """The Ant's primitive skills (App. G.2, Eq. 8), trained on the open floor."""
+
+
+# ----------------------------------------------------------------------------- spec
+_PHI = {  # App. E.1 / F: φ1–φ5 from DiRL, φ6 and φ7 new, φ8 an ω-loop
+    1: "F(room_0_2 | room_2_0)",
+    2: "F((room_0_2 | room_2_0) & F room_2_2)",
+    3: "F((room_0_2 | room_2_0) & F(room_2_2 & F((room_2_1 | room_3_2) & F room_3_1)))",
+    4: "F((room_0_2 | room_2_0) & F(room_2_2 & F((room_2_1 | room_3_2) & F(room_3_1 & "
+       "F((room_1_1 | room_3_3) & F room_1_3)))))",
+    5: "F((room_0_2 | room_2_0) & F(room_2_2 & F((room_2_1 | room_3_2) & F(room_3_1 & "
+       "F((room_1_1 | room_3_3) & F(room_1_3 & F((room_1_1 | room_0_3) & F room_0_1)))))))",
+    6: "F((room_2_0 | room_0_1) & F(room_2_1 & F((room_2_2 | room_1_1) & F(room_1_2 & "
+       "F((room_3_2 | room_1_3) & F room_3_3)))))",
+    7: "F((room_2_0 | room_0_2) & F(room_2_2 & F((room_2_1 | room_1_2) & F(room_1_1 & "
+       "F((room_0_1 | room_1_3) & F room_0_3)))))",
+    8: "F((room_2_0 | room_0_2) & GF(room_2_2 & XF(room_2_1 & XF room_1_1)))",
+}
+_SUBGOALS = {1: 1, 2: 2, 3: 4, 4: 6, 5: 8, 6: 6, 7: 6, 8: 7}
+"""Sub-goals of each φ: the per-sub-goal budget of 1000 env steps sets the timeout
+(φ8: the first room and two completed loops of three rooms)."""
+SUBGOAL_BUDGET = 1000
+"""Env steps per sub-goal in the paper's evaluation (App. E.1)."""
+_REACHABLE = tuple(p for p in PROPOSITIONS
+                   if tuple(int(x) for x in p.split("_")[1:]) not in OBSTACLE_ROOMS)
+
+
+def _ant_preset(num_envs: int, buffer_size: int, eval_envs: int) -> dict:
+    """GCSL with the goal graph (Alg. 2, App. G.4) over the 16 mixes of the primitives:
+    3e6 env steps (Table 2), 1000-step episodes from the start room, (256, 256, 256)
+    networks, policy lr 5e-4 / minibatch 512, 𝒱 lr 1e-3 / minibatch 100, γ 0.99.
+    Goals are drawn among the rooms that can hold (the obstacles cover two centres;
+    their values are learned from hindsight, as 0). Policy tuples use hindsight up to
+    200 steps (`gcsl.max_hindsight`): with Alg. 2's every-h relabelling of long random
+    walks the maximum-likelihood policy hardly learns (LetterWorld: policy mode 0.19,
+    with a bound 0.58)."""
+    return {
+        "algorithm": "gcsl",
+        "env.episode_length": SUBGOAL_BUDGET, "env.goal_dim": 24, "env.discrete": True,
+        "env.primitives": "ant_primitives", "env.primitive_temperature": 1.0,
+        "env.goal_props": _REACHABLE,
+        "gcsl.num_envs": num_envs, "gcsl.horizon": SUBGOAL_BUDGET,
+        "gcsl.total_steps": 3_000_000, "gcsl.buffer_size": buffer_size, "gcsl.epochs": 4,
+        "gcsl.max_hindsight": 200, "gcsl.seed": 0,
+        "goal_value.length": SUBGOAL_BUDGET, "eval.num_envs": eval_envs,
+        "checkpoint_every": 5,
+    }
+
+
+def _position(state: State) -> jax.Array:
+    return state.pipeline_state.qpos[:2]
+
+
+def _layout(state: State) -> dict:
+    del state  # one maze for every episode (`maze_layout` draws it)
+    return {}
+
+
+SPEC = EnvSpec(
+    name="ant16rooms",
+    description="Ant-16rooms: the MuJoCo Ant in a 4x4-room maze with two obstacles (MJX)",
+    # One high-level action = one env step of a mix of the primitives (16 actions); when
+    # avoiding, the blocked goal action is taken (a sum of two gaits' torques is no gait).
+    agent=AgentSettings(sigma=0.9, exclusive=True, action_scores="policy",
+                        combine_when_avoiding=False, primitive_temperature=1.0),
+    presets=frozen(
+        ant16rooms=frozen(_ant_preset(num_envs=256, buffer_size=3_000_000, eval_envs=512)),
+        ant16rooms_cpu=frozen(_ant_preset(num_envs=64, buffer_size=1_000_000,
+                                          eval_envs=64)),
+    ),
+    families=frozen({
+        f"ant16_phi{k}": TaskFamily(
+            "fixed", SUBGOAL_BUDGET * _SUBGOALS[k], f"φ{k} (App. E.1)",
+            frozen(formula=formula), rounds=3 if k == 8 else 0)
+        for k, formula in _PHI.items()}),
+    suites=frozen(
+        paper=tuple(f"ant16_phi{k}" for k in _PHI),
+        choices=("ant16_phi1", "ant16_phi2", "ant16_phi3"),
+    ),
+    position=_position,
+    layout=_layout,
+    draw="gcrl_ltl.plotting:plot_ant16rooms",
+    skills=ANT_SKILLS,
+)
+"""Ant-16rooms for the rest of the project (`envs_mjx.spec`). φ8 counts as a success
+after two completed loops: three accepting visits (the first arrival at (2,0) or (0,2)
+enters the accepting state, and so does each loop)."""

@@ -1,0 +1,77 @@
+"""Table 2: φ1–φ8 on Ant-16rooms, the planned agent against the random-path ablation.
+
+    python scripts/table2_ant.py [--agents ant16rooms [PATH ...]] [--episodes 200] [--seed 0]
+
+φ1–φ8 are App. E.1/F of the paper (the ``paper`` suite of the ant16rooms spec).
+Every episode has a budget of 1000 env steps per sub-goal of its formula
+(the family's timeout); success is the monitor's verdict on the trajectory, and
+for the ω-formula φ8 at least three accepting visits: the first arrival at
+(2,0) or (0,2) enters the accepting state, and each completed loop
+(2,2) → (2,1) → (1,1) enters it again, so three visits are two completed loops
+(the paper's criterion). "Ours" plans with the learned values (Eq. 6); the
+ablation (App. F.3) follows a uniformly random accepting lasso. With several
+``--agents`` (independent training seeds) each row is mean ± sd over them, as
+the paper reports three seeds. Paper: Ours 0.857–0.967, Ablation 0.533–0.722.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import jax
+import numpy as np
+
+from gcrl_ltl.agent import LTLAgent
+from gcrl_ltl.suites import family_success, suites
+from gcrl_ltl.tasks import FAMILIES, sample_tasks
+
+PAPER = {  # Table 2: Ours, Ablation (means over 3 seeds)
+    "ant16_phi1": (0.967, 0.722), "ant16_phi2": (0.925, 0.713), "ant16_phi3": (0.935, 0.667),
+    "ant16_phi4": (0.875, 0.593), "ant16_phi5": (0.868, 0.533), "ant16_phi6": (0.857, 0.565),
+    "ant16_phi7": (0.882, 0.617), "ant16_phi8": (0.903, 0.655),
+}
+
+
+def success_rate(agent: LTLAgent, family: str, episodes: int, seed: int,
+                 random_path: bool) -> float:
+    """Success rate of ``episodes`` episodes of one φ (the family's rule and timeout)."""
+    fam = FAMILIES[family]
+    formulas = sample_tasks(family, episodes, agent.props, seed)
+    result = agent.run_tasks(formulas, seed=seed, timeout=fam.timeout, random_path=random_path)
+    return float(family_success(fam, result)[0].mean())
+
+
+def mean_sd(values: list[float]) -> str:
+    """``mean (sd)`` over seeds, as the paper prints; no sd for one seed."""
+    v = np.asarray(values)
+    return f"{v.mean():.3f} ({v.std(ddof=1):.3f})" if len(v) > 1 else f"{v.mean():.3f}"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--agents", nargs="+", default=["ant16rooms"],
+                        help="checkpoints (names or paths), one per training seed")
+    parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--specs", nargs="+", default=None,
+                        help="families to run (default: the paper suite, φ1–φ8)")
+    args = parser.parse_args()
+    families = tuple(args.specs or suites("ant16rooms")["paper"])
+    agents = [LTLAgent.load(a) for a in args.agents]
+    print(f"# Table 2 (Ant-16rooms): agents {', '.join(args.agents)}, {args.episodes} episodes "
+          f"per spec, seed {args.seed}, device {jax.devices()[0]}")
+    print(f"{'spec':<12} {'budget':>6} {'ours':>15} {'ablation':>15} {'paper ours':>10} "
+          f"{'paper abl.':>10} {'seconds':>8}")
+    for family in families:
+        start = time.perf_counter()
+        ours = [success_rate(a, family, args.episodes, args.seed, False) for a in agents]
+        ablation = [success_rate(a, family, args.episodes, args.seed, True) for a in agents]
+        paper = PAPER.get(family, (float("nan"), float("nan")))
+        print(f"{family:<12} {FAMILIES[family].timeout:>6d} {mean_sd(ours):>15} "
+              f"{mean_sd(ablation):>15} {paper[0]:>10.3f} {paper[1]:>10.3f} "
+              f"{time.perf_counter() - start:>8.1f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
