@@ -1,29 +1,22 @@
-"""Tests of planner.buchi (emptiness, lassos, acceptance, trim) and planner.hoa."""
+"""Tests of planner.automata.buchi: emptiness, lassos, acceptance, trim, with_props, SCCs."""
 
 from __future__ import annotations
 
-import csv
-from pathlib import Path
-
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from planner.automata import (
     Buchi,
     Edge,
     accepting_lasso,
     accepts,
-    from_hoa,
     is_empty,
-    to_dot,
-    to_hoa,
     translate,
     trim,
+    with_props,
 )
 from planner.automata.scc import strongly_connected_components
+from planner.errors import PropositionError
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "planner"
 T = (0, 0)  # the true cube
 
 
@@ -87,82 +80,16 @@ def test_successors_and_out_edges() -> None:
     assert [e.dst for e in SAMPLE.out_edges(0)] == [1, 2]
 
 
-def shared_formulas() -> list[str]:
-    path = DATA / "formulas.tsv"
-    if not path.exists():
-        return ["a U b"]
-    with path.open() as fh:
-        return [row["formula"] for row in csv.DictReader(fh, delimiter="\t")]
 
 
-@pytest.mark.parametrize("text", shared_formulas())
-def test_hoa_round_trip(text: str) -> None:
-    b = translate(text)
-    assert from_hoa(to_hoa(b, name=text)) == b
-
-
-def test_hoa_output_shape() -> None:
-    text = to_hoa(translate("a U b"))
-    assert text.startswith("HOA: v1\n")
-    for line in ('AP: 2 "a" "b"', "acc-name: Buchi", "Acceptance: 1 Inf(0)", "--BODY--"):
-        assert line in text
-    assert "State: 1 {0}\n[t] 1\n" in text and "[1] 1" in text and text.endswith("--END--\n")
-
-
-def test_from_hoa_reads_disjunctions_constants_and_comments() -> None:
-    text = """HOA: v1 /* comment */
-    States: 2 Start: 0 AP: 2 "a" "b" acc-name: Buchi Acceptance: 1 Inf(0)
-    --BODY--
-    State: 0 "first" {0}
-    [!(0 | 1) | 0&1] 1
-    [f] 0
-    State: 1
-    [t] 1
-    --END--"""
-    b = from_hoa(text)
-    assert b.props == ("a", "b") and b.accepting == {0}
-    assert sorted((e.src, e.dst, e.pos, e.neg) for e in b.edges) == [
-        (0, 1, 0, 3),
-        (0, 1, 3, 0),
-        (1, 1, 0, 0),
-    ]
-    all_acc = from_hoa(text.replace("Acceptance: 1 Inf(0)", "Acceptance: 0 t"))
-    assert all_acc.accepting == {0, 1}
-
-
-@pytest.mark.parametrize(
-    ("change", "message"),
-    [
-        (("Acceptance: 1 Inf(0)", "Acceptance: 2 Inf(0)&Inf(1)"), "unsupported acceptance"),
-        (("[t] 1\n", "[t] 1 {0}\n"), "transition-based"),
-        (("[t] 1\n", "1\n"), "implicit labels"),
-        (("Start: 0", "Start: 0&1"), "conjunctive initial"),
-        (("[t] 1\n", "[@x] 1\n"), "aliases"),
-        (("HOA: v1", "HOA: v2"), "HOA: v1"),
-        (("[t] 1\n", "[t] 7\n"), "out of range"),
-    ],
-)
-def test_from_hoa_rejects_unsupported_input(change: tuple[str, str], message: str) -> None:
-    text = 'HOA: v1 States: 2 Start: 0 AP: 1 "a" Acceptance: 1 Inf(0) --BODY--\n'
-    text += "State: 0 {0}\n[0] 1\nState: 1\n[t] 1\n--END--\n"
-    with pytest.raises(ValueError, match=message):
-        from_hoa(text.replace(*change))
-
-
-def test_to_dot() -> None:
-    dot = to_dot(translate("a U b"))
-    assert dot.startswith("digraph") and "doublecircle" in dot
-    assert '0 -> 1 [label="b"];' in dot and "init -> 0;" in dot
-
-
-@settings(max_examples=300, deadline=None)
-@given(st.data())
-def test_from_hoa_fuzz_raises_only_value_errors(data: st.DataObject) -> None:
-    text = to_hoa(translate("GF(a & XF b) & G!c"))
-    i = data.draw(st.integers(0, len(text)))
-    j = data.draw(st.integers(i, min(len(text), i + 8)))
-    junk = data.draw(st.text(alphabet='0123!&|[]{}()tf "-:STAabc\n', max_size=6))
-    try:
-        from_hoa(text[:i] + junk + text[j:])
-    except ValueError:
-        pass
+def test_with_props_reorders_and_extends_the_masks() -> None:
+    b = with_props(SAMPLE, ("c", "b", "a"))
+    assert b.props == ("c", "b", "a")
+    for x, y in zip(SAMPLE.edges, sorted(b.edges, key=lambda e: (e.src, e.dst)), strict=True):
+        assert (x.src, x.dst) == (y.src, y.dst)
+    assert accepts(b, [0b100], [0b010]) and not accepts(b, [0b001], [0b010])
+    assert with_props(SAMPLE, SAMPLE.props) is SAMPLE
+    with pytest.raises(PropositionError, match="missing from props: b"):
+        with_props(SAMPLE, ("a",))
+    with pytest.raises(PropositionError, match="repeated"):
+        with_props(SAMPLE, ("a", "b", "a"))

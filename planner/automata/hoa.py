@@ -1,13 +1,19 @@
-"""HOA (Hanoi Omega-Automata format, v1) export and import.
+"""HOA (Hanoi Omega-Automata format, v1) output and input.
 
-:func:`to_hoa` writes a state-based Büchi automaton with one line per pair of
-states, its guard a disjunction of cubes (``[0&!1 | 2] 3``). :func:`from_hoa`
-reads that and more: labels that are any Boolean combination of ``t``, ``f``,
-proposition numbers, ``! & |`` and parentheses; several edges to the same
-state; ``Acceptance: 1 Inf(0)`` on states, or ``Acceptance: 0 t`` (every state
-accepting). Other features (aliases, implicit labels, state labels,
-transition-based or other acceptance conditions, several initial states)
-raise ``ValueError``.
+:func:`to_hoa` writes a state-based Büchi automaton (:class:`Buchi`) with
+one line per pair of states, its guard a disjunction of cubes (``[0&!1 | 2] 3``),
+or a transition-based generalised Büchi automaton (:class:`TGBA`, Spot's
+default output: ``Acceptance: 2 Inf(0)&Inf(1)``, marks on edges).
+
+:func:`from_hoa` reads generalised Büchi automata: an ``Acceptance:`` that is
+a conjunction of ``Inf(i)``, ``t`` and ``f``; acceptance marks on states, on
+edges, or both; labels that are any Boolean combination of ``t``, ``f``,
+proposition numbers, ``! & |`` and parentheses; several edges to one state;
+several ``Start:`` lines. It returns a state-based Büchi automaton: read as
+is when the condition is one ``Inf`` set marked on states only (or ``t``/``f``),
+degeneralised (:mod:`planner.automata.degen`) otherwise. Aliases, implicit
+labels, state labels, ``Fin``, disjunctions in the condition and conjunctive
+initial states raise :class:`~planner.errors.HOAError`.
 """
 
 from __future__ import annotations
@@ -16,8 +22,13 @@ import re
 from collections import defaultdict
 
 from planner.automata.buchi import Buchi, Edge
-from planner.automata.cube import TRUE_CUBE, Cube, conj, simplify_cubes
+from planner.automata.cube import Cube
+from planner.automata.degen import degeneralizations
+from planner.automata.hoa_syntax import Reader, acceptance_sets
+from planner.automata.tgba import TGBA, TEdge
 from planner.errors import HOAError
+
+__all__ = ["from_hoa", "guards", "quote", "to_hoa"]
 
 
 def _label(cube: Cube) -> str:
@@ -32,31 +43,46 @@ def _label(cube: Cube) -> str:
 
 
 def guards(b: Buchi) -> dict[int, dict[int, list[Cube]]]:
+    """The cubes of ``b``'s edges, by source then destination."""
     out: dict[int, dict[int, list[Cube]]] = defaultdict(lambda: defaultdict(list))
     for e in b.edges:
         out[e.src][e.dst].append((e.pos, e.neg))
     return out
 
 
-def to_hoa(b: Buchi, name: str | None = None) -> str:
-    """The automaton in HOA v1 (state-based Büchi acceptance).
+def quote(text: str) -> str:
+    """``text`` in double quotes, with ``\\`` and ``"`` escaped."""
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
-    Args:
-        b: the automaton.
-        name: optional value of the ``name:`` header.
-    """
+
+def _header(name: str | None, n_states: int, init: int, props: tuple[str, ...],
+            acc_name: str, acceptance: str, properties: str) -> list[str]:
     lines = ["HOA: v1"]
     if name is not None:
         lines.append("name: " + quote(name))
-    lines += [
-        f"States: {b.n_states}",
-        f"Start: {b.init}",
-        " ".join([f"AP: {len(b.props)}"] + [quote(p) for p in b.props]),
-        "acc-name: Buchi",
-        "Acceptance: 1 Inf(0)",
-        "properties: trans-labels explicit-labels state-acc",
+    return lines + [
+        f"States: {n_states}",
+        f"Start: {init}",
+        " ".join([f"AP: {len(props)}"] + [quote(p) for p in props]),
+        f"acc-name: {acc_name}",
+        f"Acceptance: {acceptance}",
+        f"properties: trans-labels explicit-labels {properties}",
         "--BODY--",
     ]
+
+
+def to_hoa(automaton: Buchi | TGBA, name: str | None = None) -> str:
+    """The automaton in HOA v1: state-based Büchi acceptance for a
+    :class:`Buchi`, transition-based generalised Büchi for a :class:`TGBA`.
+
+    Args:
+        automaton: the automaton.
+        name: optional value of the ``name:`` header.
+    """
+    if isinstance(automaton, TGBA):
+        return _tgba_to_hoa(automaton, name)
+    b = automaton
+    lines = _header(name, b.n_states, b.init, b.props, "Buchi", "1 Inf(0)", "state-acc")
     by_pair = guards(b)
     for q in range(b.n_states):
         lines.append(f"State: {q}" + (" {0}" if q in b.accepting else ""))
@@ -66,120 +92,46 @@ def to_hoa(b: Buchi, name: str | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def quote(text: str) -> str:
-    """``text`` in double quotes, with ``\\`` and ``"`` escaped."""
-    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+def _tgba_to_hoa(g: TGBA, name: str | None) -> str:
+    n = g.n_acc
+    acc_name = "all" if n == 0 else "Buchi" if n == 1 else f"generalized-Buchi {n}"
+    condition = "&".join(f"Inf({i})" for i in range(n)) or "t"
+    lines = _header(name, g.n_states, g.init, g.props, acc_name, f"{n} {condition}", "trans-acc")
+    by_state: dict[int, dict[tuple[int, int], list[Cube]]] = defaultdict(lambda: defaultdict(list))
+    for src, dst, cube, marks in g.edges:
+        by_state[src][dst, marks].append(cube)
+    for q in range(g.n_states):
+        lines.append(f"State: {q}")
+        for (dst, marks), cubes in sorted(by_state[q].items()):
+            sets = " ".join(str(i) for i in range(n) if marks >> i & 1)
+            lines.append(f"[{' | '.join(_label(c) for c in cubes)}] {dst}"
+                         + (f" {{{sets}}}" if sets else ""))
+    lines.append("--END--")
+    return "\n".join(lines) + "\n"
 
 
-_TOKEN = re.compile(
-    r'\s+|/\*.*?\*/|(?P<str>"(?:[^"\\]|\\.)*")|(?P<hdr>[A-Za-z_][\w-]*:)|(?P<end>--\w+--)'
-    r"|(?P<int>\d+)|(?P<id>@?[A-Za-z_][\w-]*)|(?P<sym>[\[\]{}()&|!])",
-    re.DOTALL,
-)
-
-
-def _tokens(text: str) -> list[str]:
-    out, i = [], 0
-    while i < len(text):
-        m = _TOKEN.match(text, i)
-        if m is None:
-            raise HOAError(f"HOA: unexpected character {text[i]!r} at offset {i}")
-        if m.lastgroup is not None:
-            out.append(m.group())
-        i = m.end()
+def _marks(r: Reader) -> set[int]:
+    """An optional ``{i j …}`` set of acceptance marks."""
+    out: set[int] = set()
+    if r.peek() == "{":
+        r.take()
+        while r.peek() != "}":
+            out.add(r.integer())
+        r.take()
     return out
 
 
-class _Reader:
-    def __init__(self, text: str) -> None:
-        self.tokens = _tokens(text)
-        self.pos = 0
-
-    def peek(self) -> str | None:
-        return self.tokens[self.pos] if self.pos < len(self.tokens) else None
-
-    def take(self) -> str:
-        tok = self.peek()
-        if tok is None:
-            raise HOAError("HOA: unexpected end of input")
-        self.pos += 1
-        return tok
-
-    def integer(self) -> int:
-        tok = self.take()
-        if not tok.isdigit():
-            raise HOAError(f"HOA: expected a number, found {tok!r}")
-        return int(tok)
-
-    def until_header(self) -> list[str]:
-        """The tokens up to the next header or section marker."""
-        out = []
-        while (tok := self.peek()) is not None and not tok.endswith(":"):
-            if tok.startswith("--"):
-                break
-            out.append(self.take())
-        return out
-
-    def label(self, n_ap: int) -> list[Cube]:
-        """A bracketed Boolean label as a list of cubes (after ``[``)."""
-        cubes = self._disjunction(n_ap, False)
-        if self.take() != "]":
-            raise HOAError("HOA: expected ']' after a label")
-        return cubes
-
-    def _disjunction(self, n_ap: int, negated: bool) -> list[Cube]:
-        parts = [self._conjunction(n_ap, negated)]
-        while self.peek() == "|":
-            self.take()
-            parts.append(self._conjunction(n_ap, negated))
-        return _combine(parts, and_=negated)
-
-    def _conjunction(self, n_ap: int, negated: bool) -> list[Cube]:
-        parts = [self._atom(n_ap, negated)]
-        while self.peek() == "&":
-            self.take()
-            parts.append(self._atom(n_ap, negated))
-        return _combine(parts, and_=not negated)
-
-    def _atom(self, n_ap: int, negated: bool) -> list[Cube]:
-        tok = self.take()
-        if tok == "!":
-            return self._atom(n_ap, not negated)
-        if tok == "(":
-            cubes = self._disjunction(n_ap, negated)
-            if self.take() != ")":
-                raise HOAError("HOA: expected ')' in a label")
-            return cubes
-        if tok in ("t", "f"):
-            return [TRUE_CUBE] if (tok == "t") != negated else []
-        if tok.isdigit() and int(tok) < n_ap:
-            bit = 1 << int(tok)
-            return [(0, bit) if negated else (bit, 0)]
-        if tok.startswith("@"):
-            raise HOAError("HOA: aliases are not supported")
-        raise HOAError(f"HOA: bad label atom {tok!r}")
-
-
-def _combine(parts: list[list[Cube]], and_: bool) -> list[Cube]:
-    """Conjunction (``and_``) or disjunction of guards given as cube lists."""
-    if not and_:
-        return [c for part in parts for c in part]
-    result = [TRUE_CUBE]
-    for part in parts:
-        result = [c for a in result for b in part if (c := conj(a, b)) is not None]
-    return simplify_cubes(result)
-
-
 def from_hoa(text: str) -> Buchi:
-    """Read a state-based Büchi automaton written in HOA v1.
+    """Read a generalised Büchi automaton written in HOA v1 as a state-based
+    Büchi automaton with the same language (see the module docstring).
 
     Raises:
-        ValueError: on malformed input or an unsupported feature.
+        HOAError: on malformed input or an unsupported feature.
     """
-    r = _Reader(text)
+    r = Reader(text)
     if r.take() != "HOA:" or r.take() != "v1":
         raise HOAError("HOA: the input must start with 'HOA: v1'")
-    n_states, starts, props, all_accepting = None, [], None, False
+    n_states, starts, props, sets = None, [], None, [0]
     while (tok := r.take()) != "--BODY--":
         args = r.until_header()
         if tok == "States:":
@@ -193,48 +145,65 @@ def from_hoa(text: str) -> Buchi:
             if len(props) != _number(args[:1], tok):
                 raise HOAError("HOA: the AP count does not match the names")
         elif tok == "Acceptance:":
-            if args == ["0", "t"]:
-                all_accepting = True
-            elif args != ["1", "Inf", "(", "0", ")"]:
-                raise HOAError(f"HOA: unsupported acceptance {' '.join(args)!r}")
+            sets = acceptance_sets(args)
         elif tok == "Alias:":
             raise HOAError("HOA: aliases are not supported")
-    if len(starts) != 1:
-        raise HOAError("HOA: exactly one initial state is supported")
+    if not starts:
+        raise HOAError("HOA: no initial state (Start:)")
     props = props or ()
-    accepting: set[int] = set()
-    edges: list[Edge] = []
-    seen_states: set[int] = set()
+    state_marks: dict[int, set[int]] = {}
+    edges: list[tuple[int, int, Cube, set[int]]] = []
     while (tok := r.take()) != "--END--":
         if tok != "State:":
             raise HOAError(f"HOA: expected 'State:', found {tok!r}")
         if r.peek() == "[":
             raise HOAError("HOA: state labels are not supported")
         q = r.integer()
-        seen_states.add(q)
         if (r.peek() or "").startswith('"'):  # the optional state name
             r.take()
-        if r.peek() == "{":
-            r.take()
-            while r.peek() != "}":
-                r.integer()
-                accepting.add(q)
-            r.take()
-        if all_accepting:
-            accepting.add(q)
+        state_marks[q] = _marks(r)
         while r.peek() not in ("State:", "--END--"):
             if r.take() != "[":
                 raise HOAError("HOA: implicit labels are not supported")
             cubes = r.label(len(props))
             dst = r.integer()
-            if r.peek() == "{":
-                raise HOAError("HOA: transition-based acceptance is not supported")
-            edges += [Edge(q, dst, pos, neg) for pos, neg in cubes]
+            marks = _marks(r)
+            edges += [(q, dst, cube, marks) for cube in cubes]
     if n_states is None:
-        n_states = max(seen_states | {e.dst for e in edges}, default=0) + 1
-    if any(not 0 <= s < n_states for s in starts + [e.dst for e in edges] + sorted(seen_states)):
+        n_states = max(set(state_marks) | {e[1] for e in edges} | set(starts), default=0) + 1
+    used = starts + [e[1] for e in edges] + sorted(state_marks)
+    if any(not 0 <= s < n_states for s in used):
         raise HOAError("HOA: a state number is out of range")
-    return Buchi(props, n_states, starts[0], frozenset(accepting), tuple(sorted(set(edges))))
+    return _automaton(props, n_states, starts, sets, state_marks, edges)
+
+
+def _automaton(props: tuple[str, ...], n_states: int, starts: list[int], sets: list[int] | None,
+               state_marks: dict[int, set[int]], edges: list[tuple[int, int, Cube, set[int]]]
+               ) -> Buchi:
+    """The Büchi automaton of the parsed body (see :func:`from_hoa`)."""
+    init = starts[0]
+    if len(starts) > 1:  # a fresh initial state that starts like each of them
+        init = n_states
+        n_states += 1
+        edges = edges + [(init, d, c, m) for s in dict.fromkeys(starts)
+                         for src, d, c, m in edges if src == s]
+    on_edges = set().union(*(m for *_, m in edges)) if edges else set()
+    if sets is None or not sets or (len(sets) == 1 and sets[0] not in on_edges):
+        if sets is None:
+            accepting: set[int] = set()
+        elif not sets:
+            accepting = set(range(n_states))
+        else:
+            accepting = {q for q, m in state_marks.items() if sets[0] in m}
+        plain = tuple(sorted({Edge(s, d, p, n) for s, d, (p, n), _ in edges}))
+        return Buchi(props, n_states, init, frozenset(accepting), plain)
+    bit = {s: 1 << i for i, s in enumerate(sets)}
+    tedges: list[TEdge] = []
+    for s, d, cube, marks in edges:
+        all_marks = marks | state_marks.get(s, set())
+        tedges.append((s, d, cube, sum(bit[m] for m in all_marks if m in bit)))
+    g = TGBA(props, n_states, init, len(sets), tuple(sorted(set(tedges))))
+    return min(degeneralizations(g), key=lambda b: (b.n_states, len(b.edges)))
 
 
 def _number(args: list[str], header: str) -> int:

@@ -18,13 +18,14 @@ Pipeline (Gastin & Oddoux 2001, with the reductions of Spot and LTL2BA):
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from functools import lru_cache
 
 from planner.automata.buchi import Buchi, Edge, is_empty
 from planner.automata.degen import degeneralizations
 from planner.automata.reduce import merge_bisimilar_tgba, reduce_buchi
-from planner.automata.tgba import build_tgba
-from planner.automata.vwaa import build_vwaa
+from planner.automata.tgba import TGBA, build_tgba
+from planner.automata.vwaa import VWAA, build_vwaa
 from planner.errors import PropositionError
 from planner.formulas import And, Formula, Or, atomic_propositions, negate, parse, simplify
 from planner.formulas.ast import Binary, Prop, Unary
@@ -114,6 +115,48 @@ def _automaton(f: Formula, props: tuple[str, ...]) -> Buchi:
     tgba = merge_bisimilar_tgba(build_tgba(build_vwaa(f, props)))
     candidates = [reduce_buchi(b) for b in degeneralizations(tgba)]
     return min(candidates, key=lambda b: (b.n_states, len(b.edges)))
+
+
+@dataclass(frozen=True)
+class Stages:
+    """Every intermediate result of the translation of one formula (for checks:
+    each must have the formula's language).
+
+    Attributes:
+        simplified: step 1's rewriting of the formula.
+        pruned: ``simplified`` less its trivial top-level parts.
+        vwaa: step 2.
+        tgba: step 3 before, and ``merged`` after, the bisimulation merge.
+        degeneralized: step 4, one automaton per order of acceptance sets.
+        reduced: step 5 applied to each of ``degeneralized``.
+        result: the smallest of ``reduced`` (what :func:`translate` returns,
+            up to proposition names).
+    """
+
+    simplified: Formula
+    pruned: Formula
+    vwaa: VWAA
+    tgba: TGBA
+    merged: TGBA
+    degeneralized: tuple[Buchi, ...]
+    reduced: tuple[Buchi, ...]
+    result: Buchi
+
+
+def stages(formula: str | Formula, props: Sequence[str] | None = None) -> Stages:
+    """Run the pipeline of :func:`translate` step by step and keep every result
+    (no cache, no renaming of propositions)."""
+    f = parse(formula) if isinstance(formula, str) else formula
+    props = tuple(atomic_propositions(f) if props is None else props)
+    simplified = simplify(f)
+    pruned = _drop_trivial_parts(simplified, props)
+    vwaa = build_vwaa(pruned, props)
+    tgba = build_tgba(vwaa)
+    merged = merge_bisimilar_tgba(tgba)
+    degeneralized = tuple(degeneralizations(merged))
+    reduced = tuple(reduce_buchi(b) for b in degeneralized)
+    result = min(reduced, key=lambda b: (b.n_states, len(b.edges)))
+    return Stages(simplified, pruned, vwaa, tgba, merged, degeneralized, reduced, result)
 
 
 def _drop_trivial_parts(f: Formula, props: tuple[str, ...]) -> Formula:

@@ -6,8 +6,8 @@ tree, printing, NNF), :mod:`~planner.formulas.parser` (Spot's syntax),
 :mod:`~planner.formulas.simplifier` (equivalence-preserving rewriting),
 :mod:`~planner.formulas.implication` (syntactic classes and implication),
 :mod:`~planner.formulas.semantics` (truth on lasso words, the reference for
-tests) and :mod:`~planner.formulas.patterns` (the specification-pattern
-families used to test the translator).
+tests) and :mod:`~planner.formulas.families` (the specification-pattern
+families and random formulas used to test the translator).
 
 Example:
     >>> f = parse("GF(y & XF w) & G!r")
@@ -44,6 +44,7 @@ from planner.formulas.ast import (
     atomic_propositions,
     negate,
     nnf,
+    substitute,
     to_string,
 )
 from planner.formulas.parser import LTLSyntaxError, parse
@@ -79,5 +80,6 @@ __all__ = [
     "nnf",
     "parse",
     "simplify",
+    "substitute",
     "to_string",
 ]

@@ -10,6 +10,7 @@ formula gives back what the user wrote, up to spacing and parentheses;
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -257,6 +258,18 @@ def atomic_propositions(f: Formula) -> tuple[str, ...]:
         elif isinstance(g, Binary):
             stack.extend((g.left, g.right))
     return tuple(sorted(names))
+
+
+def substitute(f: Formula, mapping: Mapping[str, Formula]) -> Formula:
+    """``f`` with each proposition named in ``mapping`` replaced by its formula
+    (all at once: a replacement is not substituted again)."""
+    if isinstance(f, Prop):
+        return mapping.get(f.name, f)
+    if isinstance(f, Unary):
+        return type(f)(substitute(f.arg, mapping))
+    if isinstance(f, Binary):
+        return type(f)(substitute(f.left, mapping), substitute(f.right, mapping))
+    return f
 
 
 _DUAL: dict[type[Formula], type[Formula]] = {
