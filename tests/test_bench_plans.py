@@ -159,3 +159,22 @@ def test_run_family_rows(env):
         ok = r.success
         assert (r.steps[ok] >= r.optimum[ok]).all()  # nothing beats the exact optimum
     assert len(format_rows(rows)) == 3
+
+
+def test_replanning_after_each_subgoal_plans_the_rest_from_where_the_agent_is():
+    import jax.numpy as jnp
+
+    from gcrl_ltl.agent import LTLAgent
+
+    agent = LTLAgent.load("letters")
+    env = agent.env
+    lm = env.parse_layout([".a.....", ".......", "...b...", ".......", ".......", ".......",
+                           ".....a."])
+    state = jax.tree.map(lambda x: jnp.asarray(x)[None], env.make_state(lm, np.array([0, 0])))
+    once = agent.run_tasks(["F(a & F b)"], initial_state=state, timeout=20)
+    again = agent.run_tasks(["F(a & F b)"], initial_state=state, timeout=20,
+                            replan_on_progress=True)
+    assert once.success[0] and again.success[0]
+    assert len(once.plans[0].prefix) == 2          # reach a, then b
+    assert again.plans[0].prefix == ()             # last replanned at b: nothing is left
+    assert again.steps[0] <= once.steps[0]

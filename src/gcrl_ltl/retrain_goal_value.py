@@ -17,7 +17,6 @@ record (command, wall time, losses, versions).
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -35,17 +34,35 @@ from gcrl_ltl.goals import GoalEnv
 from gcrl_ltl.nn import apply as nn_apply
 from gcrl_ltl.values import value_all_goals
 
+REFIT: dict[str, dict[str, Any]] = {
+    "letters": {"input": "letters_centred", "head": "linear", "init_from_critic": True,
+                "query": "leg", "target": "return", "rule": "q_argmax", "gamma": 0.94,
+                "first_step": "goal_value", "hidden": (128, 128), "lr": 3e-4, "rounds": 40,
+                "num_envs": 256, "length": 75, "samples_per_round": 16384, "epochs": 4,
+                "minibatch_size": 256, "states_per_leg": 0, "seed": 1},
+    "zones": {"input": "zones_geometry", "head": "sigmoid", "query": "leg",
+              "target": "return", "rule": "policy_mode", "gamma": 0.998,
+              "first_step": "critic", "hidden": (128, 128), "lr": 1e-3, "rounds": 24,
+              "num_envs": 256, "length": 1000, "samples_per_round": 32768, "epochs": 4,
+              "minibatch_size": 512, "states_per_leg": 4, "seed": 1},
+}
+"""The 𝒱 settings of the shipped checkpoints, on top of each preset's ``goal_value``
+section (dotted ``goal_value.<key>`` overrides for the presets)."""
+
 
 def goal_value_config(env_name: str, overrides: Sequence[str] = ()) -> GoalValueConfig:
-    """The preset's ``goal_value`` section with ``key=value`` overrides of its fields."""
+    """The preset's ``goal_value`` section, :data:`REFIT`'s settings, then ``key=value``
+    overrides of its fields."""
     cfg = C.get_preset(env_name)
+    cfg = C.replace(cfg, **{f"goal_value.{k}": v for k, v in REFIT.get(env_name, {}).items()})
     cfg = C.apply_overrides(cfg, [f"goal_value.{o}" for o in overrides])
     return cfg.goal_value
 
 
 def refit(name: str, gv_cfg: GoalValueConfig, progress: bool = True,
-          eval_episodes: int = 1024, eval_seed: int = 2024) -> tuple[dict, dict]:
-    """Fit 𝒱 for the checkpoint ``name`` and evaluate it.
+          eval_episodes: int = 1024, eval_seed: int = 2024,
+          command: str = "") -> tuple[dict, dict]:
+    """Fit 𝒱 for the checkpoint ``name`` and evaluate it (``command``: recorded).
 
     Returns:
         ``(params, metadata)`` of the updated checkpoint.
@@ -86,7 +103,7 @@ def refit(name: str, gv_cfg: GoalValueConfig, progress: bool = True,
     from gcrl_ltl.train import versions
 
     meta["training"] = {**meta.get("training", {}), "goal_value_refit": {
-        "command": " ".join(["python -m gcrl_ltl.retrain_goal_value", *sys.argv[1:]]),
+        "command": command,
         "how": "𝒱 refit on the shipped policy, critic and Q (gcrl_ltl.retrain_goal_value)",
         "wall_time_s": round(fit_s, 1), "losses": losses,
         "device": f"{jax.devices()[0].platform}:{jax.devices()[0].device_kind}",
@@ -109,7 +126,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     path = agent_envs.resolve(args.agent)
     env_name = ck.read_metadata(path)["env_name"]
     gv_cfg = goal_value_config(args.preset or env_name, args.overrides)
-    params, meta = refit(args.agent, gv_cfg, eval_episodes=args.eval_episodes)
+    command = " ".join(["python -m gcrl_ltl.retrain_goal_value", args.agent, *args.overrides])
+    params, meta = refit(args.agent, gv_cfg, eval_episodes=args.eval_episodes, command=command)
     ckpt = ck.load_checkpoint(path)
     out = (Path(args.out) if args.out else path.parent) / path.stem
     saved = ck.save_checkpoint(out, params, meta, goal_vectors=ckpt.goal_vectors)
