@@ -34,8 +34,14 @@ from gcrl_ltl.checkpoint import (
 )
 from gcrl_ltl.reach_avoid import Decision
 
-CHECKPOINT_DIR = Path(os.environ.get("GCRL_LTL_CHECKPOINTS")
-                      or str(importlib.resources.files("gcrl_ltl.checkpoints")))
+def _shipped_dir() -> Path:
+    try:
+        return Path(str(importlib.resources.files("gcrl_ltl.checkpoints")))
+    except ModuleNotFoundError:  # a source tree on PYTHONPATH, not installed
+        return Path(__file__).resolve().parents[2] / "checkpoints"
+
+
+CHECKPOINT_DIR = Path(os.environ.get("GCRL_LTL_CHECKPOINTS") or _shipped_dir())
 """Shipped checkpoints: the package data ``gcrl_ltl.checkpoints`` (``checkpoints/`` of the
 repository; env var ``GCRL_LTL_CHECKPOINTS`` to use another folder)."""
 
