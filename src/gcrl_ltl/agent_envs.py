@@ -34,6 +34,7 @@ from gcrl_ltl.checkpoint import (
 )
 from gcrl_ltl.reach_avoid import Decision
 
+
 def _shipped_dir() -> Path:
     try:
         return Path(str(importlib.resources.files("gcrl_ltl.checkpoints")))
