@@ -23,21 +23,29 @@ MJX settings (chosen by measurement)
 ------------------------------------
 Bare physics (jitted `lax.scan` of `jax.vmap`ped 5 × `mjx.step`) of the model
 variants, ants at random free points of the maze under fixed random actions,
-2-core CPU shared with other jobs, batch 256, best of 2 interleaved rounds
-(`python scripts/bench_envs.py --env ant16rooms --batch 256 --steps 5 --repeats 2
---variants`; rates vary by ~15 % between runs):
+2-core CPU shared with other jobs (load 3 at batch 256, 8 at batch 1024: compare
+within a column), best of 2 interleaved rounds (`python scripts/bench_envs.py
+--env ant16rooms --batch 256 --steps 5 --repeats 2 --variants`, and `--batch 1024
+--steps 10`):
 
-| model variant | env steps/s |
-|---|---|
-| open floor (`maze=False`) | 8.7k |
-| maze, torso collides, 4 nearest pairs, Newton 1 iteration (chosen) | 6.4k |
-| same, frictionless walls (condim 1) | 6.6k |
-| torso collides, all 68 torso–box pairs (no broad phase) | 2.0k |
-| torso and feet collide, 8 nearest pairs | 4.5k |
-| torso and feet collide, all 340 pairs | 0.43k |
-| every ant geom collides, 8 nearest pairs per geom type | 2.1k |
-| torso, Newton 4 iterations | 3.3k |
-| torso, CG 4 iterations | 4.1k |
+| model variant | batch 256 | batch 1024 |
+|---|---|---|
+| open floor (`maze=False`) | 8.7k | 5.8k |
+| maze, torso collides, 4 nearest pairs, Newton 1 iteration (chosen) | 6.4k | 2.9k |
+| same, frictionless walls (condim 1) | 6.6k | 2.6k |
+| torso collides, all 68 torso–box pairs (no broad phase) | 2.0k | 0.58k |
+| torso and feet collide, 8 nearest pairs | 4.5k | 1.7k |
+| torso and feet collide, all 340 pairs | 0.43k | 0.06k |
+| every ant geom collides, 8 nearest pairs per geom type | 2.1k | 0.77k |
+| torso, Newton 4 iterations | 3.3k | 1.4k |
+| torso, CG 4 iterations | 4.1k | 2.3k |
+| torso, 10 substeps of 0.005 s | – | 1.2k |
+
+Throughput of the chosen model (`python scripts/bench_envs.py --env ant16rooms
+--batch 1024 --steps 10 --repeats 3`, env steps/s; `env` = `Ant16Rooms.step` +
+`labels`, `env+reset` = the same under `gcrl_ltl.wrappers.EpisodeWrapper`, which
+computes a reset every step): bare physics 6.6k, env 6.7k (1.02×), env+reset
+6.8k (1.03×): the env adds nothing measurable to the physics.
 
 * **Contacts.** The feet touch the floor (Brax's ant: only the 4 foot spheres,
   `contype` 1, meet the floor's `conaffinity` 1). The maze's boxes have
@@ -46,10 +54,11 @@ variants, ants at random free points of the maze under fixed random actions,
   friction 1), and the legs pass through them. A leg reaches ~0.9 from the torso
   centre, so a leg can enter a wall (1 thick) by up to ~0.65 while the torso is
   pressed against it, but never cross it; a torso can only pass through a door.
-  Letting the feet or every geom collide too (`colliders`) costs 0.7× / 0.33×.
+  Letting the feet or every geom collide too (`colliders`) costs 0.6–0.7× /
+  0.3× of the chosen model.
 * **Broad phase.** MJX computes every candidate pair each physics step; its
   `max_geom_pairs` custom numeric keeps, per collision function, only the pairs
-  whose bounding spheres are nearest (here 4 of 68 torso–box pairs): 3.2× faster
+  whose bounding spheres are nearest (here 4 of 68 torso–box pairs): 3–5× faster
   than all pairs. It is exact while at most 4 boxes' bounding spheres reach the
   torso's, so the walls are cut into pieces at most 5 long (the outer walls too);
   at most 3 reach it anywhere in the maze (`tests/test_ant16rooms.py` checks the
@@ -57,8 +66,8 @@ variants, ants at random free points of the maze under fixed random actions,
 * **Solver: Newton, 1 iteration, 4 line-search steps** (Brax's MJX ant); 4
   iterations cost 2×. Pushed against a wall with a force of the ant's weight,
   the torso penetrates it by < 0.03 on impact and < 0.001 at rest (tested).
-* **Time: 5 substeps of 0.01 s** (Brax's and Gym's ant, env step 0.05 s), since
-  the physics cost is linear in substeps (`NOTES.md`).
+* **Time: 5 substeps of 0.01 s** (Brax's and Gym's ant, env step 0.05 s); 10
+  substeps of 0.005 s cost 2.4×.
 * **eulerdamp disabled** (`NOTES.md`: `jax.vmap(mjx.step)` of the Ant deadlocks
   on XLA:CPU at batch ≥ 512 with it on).
 * **Reset** writes `qpos`/`qvel` into a template `mjx.Data`, without any

@@ -226,6 +226,22 @@ def test_committed_weights_small_and_described():
     assert all(steady[name]["v_dir"] > 1.0 for name in P.DIRECTIONS)
 
 
+ANT_CHECKPOINT = P.CHECKPOINT_DIR / ant.ANT_SKILLS.checkpoint
+
+
+@pytest.mark.skipif(not ck.paths(ANT_CHECKPOINT)[0].exists(), reason="Ant primitives not trained")
+def test_committed_ant_primitives_move():
+    meta = ck.read_metadata(ANT_CHECKPOINT)
+    assert meta["observation_size"] == 31 and meta["action_size"] == 8
+    steady = meta["velocities"]["temperature_1.0_from_step_50"]
+    for name in P.DIRECTIONS:  # >= 0.5 m/s along the axis, little drift, few falls
+        assert steady[name]["v_dir"] >= 0.5, (name, steady[name])
+        assert steady[name]["v_perp_abs"] < 0.5 * steady[name]["v_dir"]
+        assert steady[name]["done"] < 0.1
+    env = P.PrimitiveActionEnv.from_checkpoint(ant.Ant16Rooms(), ANT_CHECKPOINT)
+    assert env.action_size == (16 if meta["action_set"] == "mixes" else 4)
+
+
 def test_skill_ppo_config():
     cfg = P.skill_ppo_config(ZONE_SKILLS, seed=3)
     assert cfg.total_steps == 4_000_000 and cfg.policy_hidden == (64, 64) and cfg.seed == 3

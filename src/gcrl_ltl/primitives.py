@@ -43,9 +43,21 @@ sum of two discrete actions' env actions, scaled and clipped the same way.
 Train and save the weights (`checkpoints/<spec.checkpoint>.npz` + `.json`):
 
     python -m gcrl_ltl.primitives --env zones --steps 4000000
-    python -m gcrl_ltl.primitives --env ant16rooms --commands mixes --steps 60000000
+    python -m gcrl_ltl.primitives --env ant16rooms --commands mixes --steps 60000000 \
+        --set num_envs=8192 minibatches=32 --max-seconds 400
 
-Mixing torques vs conditioning on the mix (Ant): measured in `checkpoints/ant_primitives.json`.
+(`--env envs_mjx.ant16rooms:Ant16Rooms` until `ant16rooms` is registered.) A
+checkpoint's metadata records its action set (`action_set`: `"single"` or
+`"mixes"`, and `mix`), and `PrimitiveActionEnv.from_checkpoint` builds the matching
+wrapper. For mixed commands the CLI evaluates both executions of every mix (the
+policy conditioned on it, and the torque sum of the singles, `torque_mix_*` in
+the metadata), so the choice between them is read off the sidecar.
+
+Ant, on the 2-core CPU (20 min, 3.9 M env steps, `runs/ant_primitives_cpu.json`):
+the deterministic policy stands still (|v| < 0.01 m/s for every command after 50
+steps) while the training return rises (−6 → 890 per 1000-step episode: the ant
+first learns to stay up at a low control cost). Brax's ant needs O(50 M) env steps
+to run, i.e. a GPU; no mixing measurement is meaningful before that.
 """
 
 from __future__ import annotations
