@@ -9,7 +9,7 @@ import platform
 import sys
 import time
 
-from planner.verify.sweep import run, sweep_formulas
+from planner.verify.sweep import SweepResult, run, sweep_formulas
 from planner.verify.words import count_words
 
 
@@ -26,7 +26,12 @@ def main(argv: list[str] | None = None) -> int:
           f"{platform.python_implementation()} {platform.python_version()} on "
           f"{platform.machine()}", flush=True)
     start = time.perf_counter()
-    result = run(formulas, args.jobs)
+
+    def progress(so_far: SweepResult) -> None:
+        print(f"  ... {so_far.formulas} formulas, {len(so_far.failures)} failing, "
+              f"{time.perf_counter() - start:.0f} s", file=sys.stderr, flush=True)
+
+    result = run(formulas, args.jobs, progress)
     seconds = time.perf_counter() - start
     for n, bound in sorted(result.bounds.items()):
         print(f"  {n} propositions: |prefix| + |cycle| <= {bound} "

@@ -22,19 +22,8 @@ from planner.automata.tgba import TGBA
 from planner.automata.vwaa import VWAA
 from planner.verify.words import LassoBatch
 
-
-def _letter_matrices(n_props: int, n_states: int,
-                     edges: list[tuple[int, int, int, int, int]]) -> np.ndarray:
-    """float32 ``[2**P, K, K]``: ``M[a, s, t] = 1`` iff an edge ``s -> t`` reads ``a``."""
-    letters = np.arange(1 << n_props)
-    m = np.zeros((letters.size, n_states, n_states), np.float32)
-    for src, dst, pos, neg, _ in edges:
-        m[((letters & pos) == pos) & ((letters & neg) == 0), src, dst] = 1.0
-    return m
-
-
 #: Most product-graph nodes (cycles × cycle length × states) built at once.
-CHUNK_NODES = 1 << 20
+CHUNK_NODES = 1 << 19
 
 
 class Acceptor:
@@ -56,7 +45,6 @@ class Acceptor:
     def __init__(self, n_props: int, n_states: int, init: int,
                  edges: list[tuple[int, int, int, int, int]], n_sets: int) -> None:
         self.n_states, self.init, self.n_sets = n_states, init, n_sets
-        self.mats = _letter_matrices(n_props, n_states, edges)
         letters = np.arange(1 << n_props)
         # Per letter: the enabled edges as arrays (src, dst, marks).
         self.by_letter = []
@@ -85,11 +73,18 @@ class Acceptor:
 
     def _after(self, prefixes: np.ndarray) -> np.ndarray:
         """bool ``[P, K]``: the states reached from the initial state by each prefix."""
-        states = np.zeros((prefixes.shape[0], 1, self.n_states), np.float32)
-        states[:, 0, self.init] = 1.0
+        states = np.zeros((prefixes.shape[0], self.n_states), bool)
+        states[:, self.init] = True
         for t in range(prefixes.shape[1]):
-            states = np.minimum(np.matmul(states, self.mats[prefixes[:, t]]), 1.0)
-        return states[:, 0, :] > 0
+            new = np.zeros_like(states)
+            for a in np.unique(prefixes[:, t]).tolist():
+                rows = np.flatnonzero(prefixes[:, t] == a)
+                src, dst, _ = self.by_letter[a]
+                hit = states[rows][:, src]  # [R, E]: the edge's source is current
+                r, e = np.nonzero(hit)
+                new[rows[r], dst[e]] = True
+            states = new
+        return states
 
     def _good_states(self, cycles: np.ndarray) -> np.ndarray:
         """bool ``[C, K]``: the states at a loop start from which each ``cycle^ω`` is accepted."""

@@ -12,8 +12,9 @@ Run it with ``python -m planner.verify`` (see ``--help``).
 from __future__ import annotations
 
 import random
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 
 from planner.formulas.ast import Formula
@@ -85,19 +86,23 @@ def _check(item: tuple[str, Formula]) -> tuple[str, Report]:
     return item[0], check(item[1])
 
 
-def run(formulas: Sequence[tuple[str, Formula]], jobs: int = 1) -> SweepResult:
-    """Check every formula at its default bound, in ``jobs`` processes."""
+def run(formulas: Sequence[tuple[str, Formula]], jobs: int = 1,
+        progress: Callable[[SweepResult], None] | None = None, every: int = 1000
+        ) -> SweepResult:
+    """Check every formula at its default bound, in ``jobs`` processes; call
+    ``progress`` with the result so far after every ``every`` formulas."""
     result = SweepResult()
-    reports: Iterable[tuple[str, Report]]
-    if jobs > 1:
-        with ProcessPoolExecutor(jobs) as pool:
-            reports = list(pool.map(_check, formulas, chunksize=16))
-    else:
-        reports = map(_check, formulas)
-    for family, report in reports:
-        result.formulas += 1
-        result.words += report.words
-        result.bounds[len(report.props)] = report.bound
-        if not report.ok:
-            result.failures.append((family, report))
+    with ExitStack() as stack:
+        reports: Iterable[tuple[str, Report]] = map(_check, formulas)
+        if jobs > 1:
+            pool = stack.enter_context(ProcessPoolExecutor(jobs))
+            reports = pool.map(_check, formulas, chunksize=4)
+        for family, report in reports:
+            result.formulas += 1
+            result.words += report.words
+            result.bounds[len(report.props)] = report.bound
+            if not report.ok:
+                result.failures.append((family, report))
+            if progress is not None and result.formulas % every == 0:
+                progress(result)
     return result
