@@ -7,6 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
+from planner.automata import from_hoa, to_hoa, translate
 from planner.formulas import holds
 from planner.planning.monitor import SATISFIED, UNDECIDED, VIOLATED, Monitor
 from planner.planning.search import UnknownPropositionError
@@ -155,3 +156,57 @@ def test_finite_success_agrees_with_ltl3_on_cosafe_formulas():
     verdict, vstep = m.evaluate(traces)
     assert ok.tolist() == [True, False] and step[0] == vstep[0] == 2
     assert verdict.tolist() == [1, 0]
+
+
+# ------------------------------------------------------------ from automata
+
+
+def all_traces(n_props, length):
+    letters = list(itertools.product([False, True], repeat=n_props))
+    words = list(itertools.product(letters, repeat=length))
+    return np.array(words, bool).reshape(len(words), length, n_props)
+
+
+@pytest.mark.parametrize("formula", SMALL)
+def test_a_monitor_of_the_automaton_and_its_negation_is_the_formulas(formula):
+    by_formula = Monitor(formula, PROPS)
+    automaton = from_hoa(to_hoa(translate(formula, PROPS)))
+    exact = Monitor(automaton, negation=translate(f"!({formula})", PROPS))
+    alone = Monitor(automaton)
+    for length in range(4):
+        traces = all_traces(2, length)
+        expected = by_formula.judge(traces)
+        got = exact.judge(traces)
+        for a, b in zip(expected, got, strict=True):
+            assert a.tolist() == b.tolist(), formula
+        # Without the negation: violated is exact, satisfied is sound.
+        v = alone.verdict(traces)
+        assert ((v == VIOLATED) == (expected.verdict == VIOLATED)).all()
+        assert ((v != SATISFIED) | (expected.verdict == SATISFIED)).all()
+        assert (alone.accepting_visits(traces) == expected.accepting_visits).all()
+
+
+def test_a_monitor_of_an_automaton_alone_sees_a_finished_task():
+    m = Monitor(from_hoa(to_hoa(translate("F(a & F b)"))))
+    assert m.props == ("a", "b")
+    assert m.verdict(trace(m.props, "a", "", "b")) == SATISFIED
+    assert m.verdict(trace(m.props, "b")) == UNDECIDED
+    # GFa | FG!a is valid, but in this union of GFa's (0, 1) and FG!a's (2, 3)
+    # automata no state accepts every continuation on its own.
+    union = from_hoa("""HOA: v1 States: 4 Start: 1 Start: 3 AP: 1 "a" Acceptance: 1 Inf(0)
+        --BODY-- State: 0 {0} [0] 0 [!0] 1  State: 1 [0] 0 [!0] 1
+        State: 2 {0} [!0] 2  State: 3 [t] 3 [!0] 2 --END--""")
+    valid = Monitor(union)
+    assert valid.verdict(trace(("a",), "a", "a")) == UNDECIDED
+    assert Monitor("GFa | FG!a", ("a",)).verdict(trace(("a",), "a")) == SATISFIED
+
+
+def test_a_monitor_of_an_automaton_takes_a_proposition_order():
+    b = translate("a U b")
+    m = Monitor(b, ("z", "b", "a"))
+    assert m.props == ("z", "b", "a")
+    assert m.verdict(trace(m.props, "a", "b")) == SATISFIED
+    with pytest.raises(UnknownPropositionError, match="in the automaton; known: a"):
+        Monitor(b, ("a",))
+    with pytest.raises(TypeError, match="negation"):
+        Monitor("a U b", negation=b)

@@ -20,9 +20,11 @@ from planner import (
     best_lasso,
     build_graph,
     plan,
+    planner_for,
     random_lasso,
     weights,
 )
+from planner.automata import from_hoa
 from planner.automata.buchi import Buchi, Edge
 from planner.formulas import LTLSyntaxError, holds
 
@@ -263,3 +265,35 @@ def test_the_hold_keeps_the_whole_self_loop():
     # it only restarts the wait for c): the hold avoids it.
     p = plan("G(b -> F c)", props=("a", "b", "c"), exclusive=True)
     assert p.cycle == () and p.hold_avoid == 0b010 and p.hold_stay == 0
+
+
+# ------------------------------------------------------------ from automata
+
+SPOT_GF = """HOA: v1 name: "GF(r & XF y) & G!w" States: 2 Start: 0
+AP: 3 "r" "w" "y" acc-name: generalized-Buchi 2 Acceptance: 2 Inf(0)&Inf(1)
+properties: trans-labels explicit-labels trans-acc
+--BODY--
+State: 0 [!1 & !0] 0 [!1 & 0] 1 {0}
+State: 1 [!1 & !2] 1 [!1 & 2] 0 {1}
+--END--"""
+
+
+def test_a_planner_from_a_generalised_automaton_plans_the_formula():
+    b = from_hoa(SPOT_GF)
+    p = Planner(b, exclusive=True).plan()
+    assert p.props == ("r", "w", "y")
+    assert route(p) == ["r", "y"] or route(p)[-2:] == ["r", "y"]
+    prefix, cycle = lasso_word(p)
+    assert holds("GF(r & XF y) & G!w", prefix, cycle)
+    assert isinstance(planner_for(b, ("j", "r", "w", "y"), exclusive=True), Planner)
+    wider = Planner(b, ("j", "r", "w", "y"), exclusive=True).plan()
+    assert wider.props == ("j", "r", "w", "y") and holds("GF(r & XF y) & G!w", *lasso_word(wider))
+
+
+def test_planner_errors_for_automata():
+    b = from_hoa(SPOT_GF)
+    with pytest.raises(UnknownPropositionError, match="in the automaton; known: r, y"):
+        Planner(b, ("r", "y"))
+    empty = from_hoa(SPOT_GF.replace("Inf(0)&Inf(1)", "f"))
+    with pytest.raises(UnsatisfiableError, match="the automaton .2 states. is unsatisfiable"):
+        Planner(empty)

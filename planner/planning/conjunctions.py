@@ -53,8 +53,8 @@ from planner.planning.search import (
     Planner,
     PlanStep,
     UnsatisfiableError,
-    checked_props,
 )
+from planner.planning.spec import Spec, checked_props
 
 #: Largest product of the conjuncts' automaton sizes that is still translated whole.
 PRODUCT_LIMIT = 16
@@ -354,12 +354,15 @@ def _props_of(formula: str | Formula, props: Sequence[str] | None) -> tuple[str,
     return checked_props(parse(formula) if isinstance(formula, str) else formula, props)
 
 
-def planner_for(formula: str | Formula, props: Sequence[str] | None = None, *,
+def planner_for(formula: Spec, props: Sequence[str] | None = None, *,
                 exclusive: bool = False, omega: float = 5.0) -> Planner | ConjunctionPlanner:
-    """The exact :class:`Planner`, or a :class:`ConjunctionPlanner` for a large conjunction.
+    """The exact :class:`Planner`, or a :class:`ConjunctionPlanner` for a large conjunction
+    (an automaton always gets the exact one).
 
     Arguments and errors as for :class:`planner.planning.search.Planner`.
     """
+    if isinstance(formula, Buchi):
+        return Planner(formula, props, exclusive=exclusive, omega=omega)
     props = _props_of(formula, props)
     if is_large_conjunction(formula, props):
         return _conjunction_planner(formula, props, exclusive, omega)
@@ -371,9 +374,12 @@ def _conjunction_planner(formula, props, exclusive, omega) -> ConjunctionPlanner
     return ConjunctionPlanner(formula, props, exclusive=exclusive, omega=omega)
 
 
-def monitor_for(formula: str | Formula,
+def monitor_for(formula: Spec,
                 props: Sequence[str] | None = None) -> Monitor | ConjunctionMonitor:
-    """The exact :class:`Monitor`, or a :class:`ConjunctionMonitor` for a large conjunction."""
+    """The exact :class:`Monitor`, or a :class:`ConjunctionMonitor` for a large conjunction
+    (an automaton always gets the exact one)."""
+    if isinstance(formula, Buchi):
+        return Monitor(formula, props)
     props = _props_of(formula, props)
     if is_large_conjunction(formula, props):
         return ConjunctionMonitor(formula, props)

@@ -1,4 +1,4 @@
-"""Judge label traces against an LTL formula, independently of any plan.
+"""Judge label traces against an LTL formula (or a Büchi automaton), independently of any plan.
 
 A finite trace ``u`` (one letter per environment step) is judged in the LTL3
 sense: *violated* when no infinite continuation of ``u`` satisfies φ,
@@ -7,6 +7,9 @@ runs the trimmed automata of φ and ¬φ on the trace as sets of states (bool
 arrays, vectorised over traces): in a trimmed automaton every state starts an
 accepting run, so a non-empty set of φ-states means some continuation
 satisfies φ, and an empty set of ¬φ-states means none violates it.
+
+A monitor built from an automaton alone has no automaton of ¬φ: see
+:class:`Monitor` for what it can still say.
 
 For ω-formulas (``GF(a & XF b)``, ``FG a``), :meth:`Monitor.accepting_visits`
 counts progress: the largest number of accepting-state visits of a run of
@@ -21,9 +24,10 @@ from typing import NamedTuple
 import numpy as np
 
 from planner.automata.buchi import Buchi, is_empty, trim
+from planner.automata.simulation import MAX_PROPS, letters_over
 from planner.automata.translation import translate
-from planner.formulas import Formula, negate, parse
-from planner.planning.search import checked_props
+from planner.formulas import negate, parse
+from planner.planning.spec import Spec, checked_props, task_automaton
 
 SATISFIED, UNDECIDED, VIOLATED = 1, 0, -1
 
@@ -33,6 +37,8 @@ class _Runner:
 
     def __init__(self, b: Buchi) -> None:
         b = trim(b)
+        self.universal = np.zeros(b.n_states, bool)
+        self.universal[sorted(universal_states(b))] = True
         self.n = b.n_states
         self.empty = is_empty(b)
         self.init = b.init
@@ -58,6 +64,40 @@ class _Runner:
         if not self.empty:
             s[:, self.init] = True
         return s
+
+
+def universal_states(b: Buchi) -> frozenset[int]:
+    """Accepting states from which every word is accepted by staying among them.
+
+    The greatest set ``U`` of accepting states such that from each state of
+    ``U`` every letter has an edge into ``U``: a sound, incomplete test that
+    every continuation is accepted (the ``true`` loop of a finished task is in
+    it; the states of ``GF a | GF !a`` are not, though that formula is valid).
+    """
+    full = (1 << len(b.props)) - 1
+    chosen = set(b.accepting)
+    changed = True
+    while changed:
+        changed = False
+        for q in sorted(chosen):
+            cubes = [(e.pos, e.neg) for e in b.out_edges(q) if e.dst in chosen]
+            if not _covers_every_letter(cubes, full):
+                chosen.discard(q)
+                changed = True
+    return frozenset(chosen)
+
+
+def _covers_every_letter(cubes: list[tuple[int, int]], full: int) -> bool:
+    """Whether the union of the cubes is every letter over the bits of ``full``."""
+    if (0, 0) in cubes:
+        return True
+    if full.bit_length() > MAX_PROPS:
+        return False  # too many letters to enumerate: not proved
+    letters = letters_over(full.bit_length())
+    union = 0
+    for cube in cubes:
+        union |= letters.of_cube(cube)
+    return union == letters.full
 
 
 class Judgement(NamedTuple):
@@ -151,24 +191,43 @@ class Verdicts:
 
 
 class Monitor(Verdicts):
-    """Judges label traces of one formula.
+    """Judges label traces of one task.
 
     Args:
-        formula: LTL formula (Spot syntax) or a parsed formula.
+        formula: LTL formula (Spot syntax), a parsed formula, or a Büchi
+            automaton (e.g. :func:`planner.from_hoa` of a file).
         props: column order of the traces; default the formula's propositions,
-            sorted. Must contain every proposition of the formula.
+            sorted (the automaton's own order for an automaton). Must contain
+            every proposition of the formula or automaton.
+        negation: for an automaton, optionally the automaton of its complement
+            (what a formula's monitor gets from translating ``!f``). Without
+            it *violated* is still exact, but *satisfied* is only reported
+            once the trace reaches a state from which every continuation is
+            accepted by staying in accepting states (:func:`universal_states`,
+            e.g. the ``true`` loop of a finished task).
 
     Raises:
         LTLSyntaxError: the formula does not parse.
-        UnknownPropositionError: a proposition of the formula is not in ``props``.
+        UnknownPropositionError: a proposition of the task is not in ``props``.
     """
 
-    def __init__(self, formula: str | Formula, props: Sequence[str] | None = None) -> None:
-        f = parse(formula) if isinstance(formula, str) else formula
-        self.formula = f
-        self.props = checked_props(f, props)
-        self._phi = _Runner(translate(f, self.props))
-        self._not_phi = _Runner(translate(negate(f), self.props))
+    def __init__(self, formula: Spec, props: Sequence[str] | None = None, *,
+                 negation: Buchi | None = None) -> None:
+        if isinstance(formula, Buchi):
+            self.formula = None
+            self.automaton = task_automaton(formula, props)
+            self.props = self.automaton.props
+            not_phi = None if negation is None else task_automaton(negation, self.props)
+        else:
+            if negation is not None:
+                raise TypeError("negation= is for automata; a formula's is translated")
+            f = parse(formula) if isinstance(formula, str) else formula
+            self.formula = f
+            self.props = checked_props(f, props)
+            self.automaton = translate(f, self.props)
+            not_phi = translate(negate(f), self.props)
+        self._phi = _Runner(self.automaton)
+        self._not_phi = None if not_phi is None else _Runner(not_phi)
 
     def _letters(self, traces: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
         """The distinct letters ``[U]`` (int64 masks), each position's index into
@@ -199,8 +258,10 @@ class Monitor(Verdicts):
         n, t_len = inv.shape
         phi, not_phi = self._phi, self._not_phi
         mats = phi.matrices(uniq)
-        not_mats = not_phi.matrices(uniq)
-        sets, not_sets = phi.start(n), not_phi.start(n)
+        sets = phi.start(n)
+        if not_phi is not None:
+            not_mats = not_phi.matrices(uniq)
+            not_sets = not_phi.start(n)
         verdict = np.zeros(n, np.int8)
         step = np.full(n, -1, np.int64)
         best = np.where(sets, 0, -1).astype(np.int64)  # accepting visits, -1 = unreachable
@@ -209,7 +270,11 @@ class Monitor(Verdicts):
         def decide(t: int) -> None:
             new = (verdict == UNDECIDED) & ~sets.any(1)
             verdict[new], step[new] = VIOLATED, t
-            new = (verdict == UNDECIDED) & ~not_sets.any(1)
+            if not_phi is not None:  # no continuation violates the formula
+                done = ~not_sets.any(1)
+            else:  # a state from which every continuation is accepted
+                done = (sets & phi.universal).any(1)
+            new = (verdict == UNDECIDED) & done
             verdict[new], step[new] = SATISFIED, t
 
         decide(0)
@@ -217,7 +282,8 @@ class Monitor(Verdicts):
             m = mats[inv[:, t]]
             sets = (sets[:, :, None] & m).any(1)
             if (verdict == UNDECIDED).any():
-                not_sets = (not_sets[:, :, None] & not_mats[inv[:, t]]).any(1)
+                if not_phi is not None:
+                    not_sets = (not_sets[:, :, None] & not_mats[inv[:, t]]).any(1)
                 decide(t)
             accepting = (sets & phi.accepting).any(1)
             stretch = np.where(accepting, np.where(stretch < 0, t, stretch), -1)

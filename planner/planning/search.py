@@ -35,15 +35,14 @@ import numpy as np
 
 from planner.automata.buchi import Buchi, is_empty, strongly_connected_components
 from planner.automata.cube import cube_to_string
-from planner.automata.translation import translate
 from planner.errors import (
     NoExecutablePlanError,
     PlanningError,
     UnknownPropositionError,
     UnsatisfiableError,
 )
-from planner.formulas import Formula, atomic_propositions, parse, to_string
 from planner.planning.graph import GBGraph, Values, build_graph, weights
+from planner.planning.spec import Spec, checked_props, describe, task_automaton
 
 __all__ = [
     "NoExecutablePlanError",
@@ -328,33 +327,13 @@ def random_lasso(graph: GBGraph, edge_w: np.ndarray, hold_w: np.ndarray, omega: 
     return _lasso_plan(graph, a, prefix, cycle, cost)
 
 
-def checked_props(f: Formula, props: Sequence[str] | None) -> tuple[str, ...]:
-    """``props`` as a tuple (default: the formula's propositions, sorted).
-
-    Raises:
-        UnknownPropositionError: a proposition of ``f`` is not in ``props``.
-    """
-    if props is None:
-        return atomic_propositions(f)
-    props = tuple(props)
-    unknown = [p for p in atomic_propositions(f) if p not in props]
-    if unknown:
-        raise UnknownPropositionError(
-            f"unknown proposition{'s' if len(unknown) > 1 else ''} {', '.join(unknown)} "
-            f"in '{to_string(f)}'; known: {', '.join(props) or '(none)'}"
-        )
-    return props
-
-
 @lru_cache(maxsize=128)
-def _prepare(formula: str | Formula, props: tuple[str, ...] | None,
-             exclusive: bool) -> GBGraph:
-    """Parse, check, translate and convert once per (formula, props, exclusive)."""
-    f = parse(formula) if isinstance(formula, str) else formula
-    text = formula if isinstance(formula, str) else to_string(f)
-    b = translate(f, checked_props(f, props))
+def _prepare(spec: Spec, props: tuple[str, ...] | None, exclusive: bool) -> GBGraph:
+    """Parse, check, translate and convert once per (spec, props, exclusive)."""
+    b = task_automaton(spec, props)
+    text = describe(spec)
     if is_empty(b):
-        raise UnsatisfiableError(f"'{text}' is unsatisfiable: no behaviour satisfies it")
+        raise UnsatisfiableError(f"{text} is unsatisfiable: no behaviour satisfies it")
     graph = build_graph(b, exclusive=exclusive)
     if best_lasso(graph, *weights(graph)) is None:
         single = Buchi(b.props, b.n_states, b.init, b.accepting,
@@ -364,18 +343,20 @@ def _prepare(formula: str | Formula, props: tuple[str, ...] | None,
         else:
             why = ("needs a transition in exactly one step (a state without self-loop whose "
                    "target region is not already reached)")
-        raise NoExecutablePlanError(f"no executable plan for '{text}': every accepting "
+        raise NoExecutablePlanError(f"no executable plan for {text}: every accepting "
                                     f"run {why}")
     return graph
 
 
 class Planner:
-    """Plans for one formula: translate and build G_B once, then plan per episode.
+    """Plans for one task: translate and build G_B once, then plan per episode.
 
     Args:
-        formula: LTL formula (Spot syntax) or a parsed formula.
+        formula: LTL formula (Spot syntax), a parsed formula, or a Büchi
+            automaton (e.g. :func:`planner.from_hoa` of a file).
         props: proposition order of the plan masks; default the formula's
-            propositions, sorted. Must contain every proposition of the formula.
+            propositions, sorted (the automaton's own order for an automaton).
+            Must contain every proposition of the formula or automaton.
         exclusive: at most one proposition holds at a time (zones, rooms).
         omega: weight ω of the cycle in the lasso cost ``w(p) + ω·w(q)``.
 
@@ -385,7 +366,7 @@ class Planner:
             see :class:`PlanningError`.
     """
 
-    def __init__(self, formula: str | Formula, props: Sequence[str] | None = None, *,
+    def __init__(self, formula: Spec, props: Sequence[str] | None = None, *,
                  exclusive: bool = False, omega: float = 5.0) -> None:
         self.graph = _prepare(formula, None if props is None else tuple(props), exclusive)
         self.props = self.graph.props
@@ -423,7 +404,7 @@ class Planner:
         return found
 
 
-def plan(formula: str | Formula, props: Sequence[str] | None = None,
+def plan(formula: Spec, props: Sequence[str] | None = None,
          values: Values | None = None, *, exclusive: bool = False, omega: float = 5.0,
          random_path: bool = False, rng: np.random.Generator | int | None = None) -> Plan:
     """Plan an accepting lasso for ``formula``; see :class:`Planner` (translation is cached)."""

@@ -73,11 +73,16 @@ def planner_errors() -> tuple[type[Exception], ...]:
 
 def configure_translate(parser: argparse.ArgumentParser) -> Handler:
     """Arguments of ``gcrl-ltl translate``."""
-    parser.add_argument("formula", help="LTL formula in Spot's syntax, e.g. 'GF(y & XF w) & G!r'")
+    parser.add_argument("formula", nargs="?",
+                        help="LTL formula in Spot's syntax, e.g. 'GF(y & XF w) & G!r'; "
+                             "'-' reads formulas from stdin, one per line")
+    parser.add_argument("-F", "--file", metavar="FILE",
+                        help="read formulas from FILE, one per line ('-': stdin; blank "
+                             "lines and lines starting with # are skipped)")
     parser.add_argument("--props", help="comma-separated proposition order (default: sorted)")
     fmt = parser.add_mutually_exclusive_group()
     fmt.add_argument("--hoa", dest="format", action="store_const", const="hoa",
-                     help="HOA v1 on stdout (the default)")
+                     help="HOA v1 on stdout (the default; one automaton per formula)")
     fmt.add_argument("--dot", dest="format", action="store_const", const="dot",
                      help="Graphviz DOT on stdout")
     fmt.add_argument("--summary", dest="format", action="store_const", const="summary",
@@ -86,36 +91,72 @@ def configure_translate(parser: argparse.ArgumentParser) -> Handler:
     return run_translate
 
 
+def _formula_lines(args: argparse.Namespace) -> list[tuple[str, str]]:
+    """``(where, text)`` of the formulas to translate: the argument, or the lines
+    of ``-F FILE`` / stdin (``where`` is ``FILE:LINE`` for messages)."""
+    if args.file is not None and args.formula is not None:
+        raise CommandError("give a formula or -F FILE, not both")
+    source = args.file if args.file is not None else args.formula
+    if source is None:
+        raise CommandError("give a formula, '-' or -F FILE")
+    if args.file is None and source != "-":
+        return [("", source)]
+    name = "<stdin>" if source == "-" else source
+    try:
+        text = sys.stdin.read() if source == "-" else _read(source)
+    except OSError as e:
+        raise CommandError(f"cannot read {source}: {e.strerror or e}") from None
+    lines = [(f"{name}:{i}: ", line.strip()) for i, line in enumerate(text.splitlines(), 1)]
+    lines = [(where, line) for where, line in lines if line and not line.startswith("#")]
+    if not lines:
+        raise CommandError(f"no formula in {name}")
+    return lines
+
+
+def _read(path: str) -> str:
+    with open(path, encoding="utf-8") as fh:
+        return fh.read()
+
+
 def run_translate(args: argparse.Namespace) -> int:
-    """Print the automaton of ``args.formula``."""
+    """Print the automaton of each formula (of ``args.formula`` or of ``-F FILE``)."""
     from planner.automata import to_dot, to_hoa, translate
     from planner.automata.cube import cube_to_string
+    from planner.errors import PlannerError
     from planner.formulas import parse, to_string
 
-    try:
-        f = parse(args.formula)
-        b = translate(f, _props(args.props))
-    except planner_errors() as e:
-        raise CommandError(str(e)) from None
-    if args.format == "hoa":
-        print(to_hoa(b, name=to_string(f)), end="")
-    elif args.format == "dot":
-        print(to_dot(b), end="")
-    else:
-        print(f"formula: {to_string(f)}")
-        print(f"props: {', '.join(b.props) or '(none)'}")
-        print(f"states: {b.n_states}, initial: {b.init}, "
-              f"accepting: {', '.join(map(str, sorted(b.accepting))) or '(none)'}")
-        for e in b.edges:
-            print(f"  {e.src} -> {e.dst}  [{cube_to_string((e.pos, e.neg), b.props)}]")
+    done = []
+    for where, text in _formula_lines(args):
+        try:
+            f = parse(text)
+            done.append((f, translate(f, _props(args.props))))
+        except PlannerError as e:
+            raise CommandError(f"{where}{e}") from None
+    for i, (f, b) in enumerate(done):
+        if args.format == "hoa":
+            print(to_hoa(b, name=to_string(f)), end="")
+        elif args.format == "dot":
+            print(to_dot(b), end="")
+        else:
+            if i:
+                print()
+            print(f"formula: {to_string(f)}")
+            print(f"props: {', '.join(b.props) or '(none)'}")
+            print(f"states: {b.n_states}, initial: {b.init}, "
+                  f"accepting: {', '.join(map(str, sorted(b.accepting))) or '(none)'}")
+            for e in b.edges:
+                print(f"  {e.src} -> {e.dst}  [{cube_to_string((e.pos, e.neg), b.props)}]")
     return 0
 
 
 def configure_plan(parser: argparse.ArgumentParser) -> Handler:
     """Arguments of ``gcrl-ltl plan``."""
-    parser.add_argument("formula", help="LTL formula in Spot's syntax")
+    parser.add_argument("formula", nargs="?", help="LTL formula in Spot's syntax")
+    parser.add_argument("--hoa", metavar="FILE",
+                        help="plan on the automaton of FILE instead of a formula (HOA v1, "
+                             "Büchi or generalised Büchi, e.g. Spot's output; '-': stdin)")
     parser.add_argument("--props", help="comma-separated known propositions (default: "
-                                        "the formula's, sorted)")
+                                        "the formula's, sorted, or the automaton's)")
     parser.add_argument("--exclusive", action="store_true",
                         help="at most one proposition holds at a time (zones, rooms)")
     parser.add_argument("--omega", type=float, default=5.0,
@@ -124,15 +165,29 @@ def configure_plan(parser: argparse.ArgumentParser) -> Handler:
 
 
 def run_plan(args: argparse.Namespace) -> int:
-    """Print the least-cost lasso of ``args.formula`` under uniform values."""
+    """Print the least-cost lasso of ``args.formula`` (or of the ``--hoa`` automaton)
+    under uniform values."""
+    from planner.automata import from_hoa
+    from planner.errors import PlannerError
     from planner.planning import planner_for
 
+    if (args.formula is None) == (args.hoa is None):
+        raise CommandError("give a formula or --hoa FILE (one of them)")
     try:
-        p = planner_for(args.formula, _props(args.props), exclusive=args.exclusive,
-                    omega=args.omega).plan()
-    except planner_errors() as e:
-        raise CommandError(str(e)) from None
-    print(f"formula: {args.formula}")
+        if args.hoa is not None:
+            try:
+                text = sys.stdin.read() if args.hoa == "-" else _read(args.hoa)
+            except OSError as e:
+                raise CommandError(f"cannot read {args.hoa}: {e.strerror or e}") from None
+            spec = from_hoa(text)
+        else:
+            spec = args.formula
+        p = planner_for(spec, _props(args.props), exclusive=args.exclusive,
+                        omega=args.omega).plan()
+    except PlannerError as e:
+        where = f"{args.hoa}: " if args.hoa is not None else ""
+        raise CommandError(f"{where}{e}") from None
+    print(f"formula: {args.formula}" if args.hoa is None else f"automaton: {args.hoa}")
     print(f"props: {', '.join(p.props) or '(none)'}")
     print(p.describe())
     return 0
