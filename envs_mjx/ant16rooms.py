@@ -608,6 +608,7 @@ ANT_SKILLS = SkillSpec(
                vf_coef=0.5, lr=3e-4, lr_schedule="linear", max_grad_norm=1.0,
                policy_hidden=(256, 256), value_hidden=(256, 256), activation="silu",
                init_log_std=-0.5),
+    commands="mixes",
 )
 """The Ant's primitive skills (App. G.2, Eq. 8), trained on the open floor."""
 

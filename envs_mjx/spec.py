@@ -91,6 +91,9 @@ class SkillSpec:
         (`velocity` = planar displacement / dt).
       episode_length: training episode length.
       ppo: dotted overrides of `gcrl_ltl.ppo.PPOConfig` for training the skills.
+      commands: the agent's discrete actions over the skills: `"single"` (the 4
+        primitives, as the paper's ZoneEnv) or `"mixes"` (the 16 normalised
+        mixes of the reference's Ant); the skills are trained on the same set.
     """
 
     checkpoint: str
@@ -101,6 +104,7 @@ class SkillSpec:
     reward: Callable[..., Any]
     episode_length: int = 300
     ppo: Mapping[str, Any] = dataclasses.field(default_factory=frozen)
+    commands: str = "single"
 
 
 @dataclasses.dataclass(frozen=True)

@@ -664,5 +664,6 @@ SPEC = EnvSpec(
     position=_position,
     layout=_layout,
     draw="gcrl_ltl.plotting:draw_zones",
+    skills=ZONE_SKILLS,
 )
 """ZoneEnv for the rest of the project (`envs_mjx.spec`)."""

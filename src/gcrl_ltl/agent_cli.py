@@ -93,9 +93,15 @@ def configure_train(parser: argparse.ArgumentParser) -> Handler:
     parser.add_argument("--resume", action="store_true", help="continue from the last save")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     parser.add_argument("--logdir", help="write TensorBoard scalars of every update there")
+    parser.add_argument("--skills", action="store_true",
+                        help="train the env's primitive skills (its SkillSpec) instead of the "
+                             "agent; --set takes ppo.FIELD=VALUE; writes <out>/<skills name>")
 
     def handler(args: argparse.Namespace) -> int:
         from gcrl_ltl.train import TrainingDivergedError, train_goal_conditioned
+
+        if args.skills:
+            return _train_skills(args)
 
         try:
             path = train_goal_conditioned(args.env, args.preset, args.overrides,
@@ -119,6 +125,29 @@ def configure_train(parser: argparse.ArgumentParser) -> Handler:
         return 0
 
     return handler
+
+
+def _train_skills(args: argparse.Namespace) -> int:
+    """``gcrl-ltl train ENV --skills``: the primitives of :mod:`gcrl_ltl.primitives`."""
+    import envs_mjx
+    from gcrl_ltl.primitives import main as skills_main
+    from gcrl_ltl.validation import ConfigError, check_writable_dir
+
+    skills = envs_mjx.spec(args.env).skills
+    if skills is None:
+        raise CommandError(f"{args.env} has no primitive skills (its spec declares none)")
+    sets = []
+    for item in args.overrides:
+        key, sep, value = item.partition("=")
+        if not sep or not key.startswith("ppo."):
+            raise CommandError(f"--skills takes --set ppo.FIELD=VALUE, got {item!r}")
+        sets.append(f"{key[4:]}={value}")
+    try:
+        out = check_writable_dir("--out", args.out) / (args.name or skills.checkpoint)
+    except ConfigError as e:
+        raise CommandError(str(e)) from None
+    skills_main(["--env", args.env, "--out", str(out), *(["--set", *sets] if sets else [])])
+    return 0
 
 
 def configure_eval(parser: argparse.ArgumentParser) -> Handler:

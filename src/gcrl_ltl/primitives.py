@@ -544,8 +544,9 @@ def main(argv: list[str] | None = None) -> None:
                         help="env steps in total (default: the skill spec's)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--switch-prob", type=float, default=SWITCH_PROB)
-    parser.add_argument("--commands", choices=("single", "mixes"), default="single",
-                        help="train on the 4 one-hot commands or on the 16 mixes")
+    parser.add_argument("--commands", choices=("single", "mixes"), default=None,
+                        help="train on the 4 one-hot commands or on the 16 mixes "
+                             "(default: the skill spec's)")
     parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                         help="PPOConfig overrides, e.g. num_envs=2048")
     parser.add_argument("--max-seconds", type=float, default=None,
@@ -564,6 +565,7 @@ def main(argv: list[str] | None = None) -> None:
     else:
         cls = envs_mjx.env_class(args.env)
     skills = skills_of(cls)
+    args.commands = args.commands or skills.commands
     env = cls(**dict(skills.train_overrides))
     device = jax.devices()[0].device_kind
     if args.evaluate:
