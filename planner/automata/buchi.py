@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from planner.automata.scc import predecessors, reachable, strongly_connected_components
 from planner.errors import PropositionError
@@ -36,9 +37,9 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True, order=True)
-class Edge:
-    """One transition ``src --(pos, neg)--> dst`` of a Büchi automaton."""
+class Edge(NamedTuple):
+    """One transition ``src --(pos, neg)--> dst`` of a Büchi automaton (an
+    immutable named tuple: edges sort and compare as ``(src, dst, pos, neg)``)."""
 
     src: int
     dst: int

@@ -36,15 +36,30 @@ def simplify_cubes(cubes: Iterable[Cube]) -> list[Cube]:
     while True:
         merged = set()
         for pos, neg in current:
-            for bit in _bits(pos | neg):
-                other = (pos ^ bit, neg ^ bit) if pos & bit else (pos | bit, neg ^ bit)
+            lits = pos | neg
+            while lits:
+                bit = lits & -lits
+                lits ^= bit
+                other = (pos ^ bit, neg | bit) if pos & bit else (pos | bit, neg ^ bit)
                 if other in current:
                     merged.add((pos & ~bit, neg & ~bit))
+        merged -= current
+        current = set(_drop_subsumed(current | merged))
         if not merged:
-            break
-        current |= merged
-        current = {c for c in current if not any(d != c and implies(c, d) for d in current)}
-    return sorted(c for c in current if not any(d != c and implies(c, d) for d in current))
+            return sorted(current)
+
+
+def _drop_subsumed(cubes: set[Cube]) -> list[Cube]:
+    """The cubes not included in another one (fewer literals first: only those
+    can include a cube)."""
+    kept: list[Cube] = []
+    for pos, neg in sorted(cubes, key=lambda c: (c[0] | c[1]).bit_count()):
+        for p, n in kept:
+            if not p & ~pos and not n & ~neg:
+                break
+        else:
+            kept.append((pos, neg))
+    return kept
 
 
 def cube_to_string(cube: Cube, props: Sequence[str]) -> str:
@@ -56,10 +71,3 @@ def cube_to_string(cube: Cube, props: Sequence[str]) -> str:
         elif cube[1] >> i & 1:
             literals.append("!" + name)
     return " & ".join(literals) if literals else "true"
-
-
-def _bits(mask: int) -> Iterable[int]:
-    while mask:
-        low = mask & -mask
-        yield low
-        mask ^= low

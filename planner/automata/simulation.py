@@ -83,25 +83,46 @@ class Letters:
 
 
 def direct_simulation(accepting: list[bool], out: _Out) -> list[int]:
-    """``sim[q]``: bit mask of the states that directly simulate ``q`` (``q`` included)."""
+    """``sim[q]``: bit mask of the states that directly simulate ``q`` (``q`` included).
+
+    Greatest fixpoint, in rounds over the candidate pairs ``(q, p)``, from the
+    pairs where ``p`` is accepting if ``q`` is and has an edge on every letter
+    on which ``q`` has one.
+    """
     n = len(out)
     acc_mask = sum(1 << p for p in range(n) if accepting[p])
-    sim = [acc_mask if accepting[q] else (1 << n) - 1 for q in range(n)]
+    enabled = [0] * n  # the letters on which each state has an edge
+    for q, edges in enumerate(out):
+        for _, letters in edges:
+            enabled[q] |= letters
+    sim = []
+    for q in range(n):
+        allowed = acc_mask if accepting[q] else (1 << n) - 1
+        sim.append(sum(1 << p for p in range(n)
+                       if allowed >> p & 1 and not enabled[q] & ~enabled[p]))
     changed = True
     while changed:
         changed = False
+        # cover[p][q2]: the letters on which p has an edge to a state simulating q2.
+        # It depends on (p, q2) only, so it is computed once per round; a round that
+        # removes pairs may use covers that are too large, but then another round
+        # follows, and the last round (no change) uses exact ones.
+        cover: list[dict[int, int]] = [{} for _ in range(n)]
         for q in range(n):
             candidates = sim[q] & ~(1 << q)
             while candidates:
                 p = (candidates & -candidates).bit_length() - 1
                 candidates &= candidates - 1
+                row, out_p = cover[p], out[p]
                 for q2, letters in out[q]:
-                    target = sim[q2]
-                    cover = 0
-                    for p2, letters2 in out[p]:
-                        if target >> p2 & 1:
-                            cover |= letters2
-                    if letters & ~cover:
+                    c = row.get(q2)
+                    if c is None:
+                        target, c = sim[q2], 0
+                        for p2, letters2 in out_p:
+                            if target >> p2 & 1:
+                                c |= letters2
+                        row[q2] = c
+                    if letters & ~c:
                         sim[q] &= ~(1 << p)
                         changed = True
                         break

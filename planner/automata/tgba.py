@@ -5,7 +5,10 @@ A TGBA state is a conjunction of VWAA states; its transitions are the products
 of the transitions of its members. There is one acceptance set per
 eventuality ``u`` of the VWAA: a transition is in the set of ``u`` when ``u``
 is not in its target, or when ``u`` itself can leave (a transition of ``u``
-without ``u`` in its target, on a larger cube, whose target is included).
+without ``u`` in its target, on a larger cube, whose target is included);
+and one per Büchi state ``q = G F b``: a transition is in it when ``q`` is not
+in its target, or when its cube is inside a cube of ``b`` (the member ``q``
+contributes the loop on ``true`` and, marked, the loop on each cube of ``b``).
 
 Reductions: a transition is dropped when another one from the same state has a
 larger cube, a smaller target and at least its acceptance marks; cubes of
@@ -56,9 +59,11 @@ class _Builder:
         self.n_props = n = len(vwaa.props)
         self.prop_mask = (1 << n) - 1
         self.mark_shift = 2 * n + len(vwaa.states)
-        self.acc_mask = (1 << len(vwaa.eventualities)) - 1
+        n_ev = len(vwaa.eventualities)
+        self.acc_mask = (1 << (n_ev + len(vwaa.buchi))) - 1
         exit_bit = {u: 1 << i for i, u in enumerate(vwaa.eventualities)}
-        # Per state: (packed transition, acceptance bit if it leaves an eventuality).
+        # Per state: (packed transition, acceptance bit if it leaves an eventuality,
+        # or if it is a Büchi state's marked loop).
         self.delta = [
             [
                 (pos | neg << n | t << 2 * n, exit_bit.get(q, 0) if not t >> q & 1 else 0)
@@ -66,6 +71,12 @@ class _Builder:
             ]
             for q, transitions in enumerate(vwaa.delta)
         ]
+        # Per Büchi state: its acceptance bit and state bit (in a packed target).
+        self.buchi = []
+        for j, (q, cubes) in enumerate(vwaa.buchi):
+            bit, loop = 1 << (n_ev + j), 1 << (2 * n + q)
+            self.delta[q] += [(pos | neg << n | loop, bit) for pos, neg in cubes]
+            self.buchi.append((bit, loop))
         self.partials: dict[Conjunction, list[_Packed]] = {}
         # Per eventuality: its acceptance bit, state bit, and packed ways out.
         self.exits = [
@@ -73,11 +84,16 @@ class _Builder:
             for u in vwaa.eventualities
         ]
 
-    def marks(self, packed: int) -> int:
-        """Gastin-Oddoux acceptance marks of a transition, from its cube and target."""
+    def marks(self, packed: int, taken: int = 0) -> int:
+        """Acceptance marks of a transition: Gastin-Oddoux's from its cube and
+        target; a Büchi state's from ``taken``, the bits of the member
+        transitions it was made of (or its absence from the target)."""
         out = 0
         for bit, state_bit, ways_out in self.exits:
             if not packed & state_bit or any(w & ~packed == 0 for w in ways_out):
+                out |= bit
+        for bit, state_bit in self.buchi:
+            if not packed & state_bit or taken & bit:
                 out |= bit
         return out
 
@@ -130,28 +146,43 @@ class _Builder:
                     (x | (~e & self.acc_mask) << shift, (x, e)) for x, e in step
                 )
             partial = self.partials[done]
-        return self.reduce((x, self.marks(x)) for x, _ in partial)
+        return self.reduce((x, self.marks(x, e)) for x, e in partial)
 
 
 def build_tgba(vwaa: VWAA) -> TGBA:
-    """The TGBA of a VWAA, restricted to the states reachable from the initial one."""
+    """The TGBA of a VWAA, restricted to the states reachable from the initial one.
+
+    A conjunction whose (reduced) transitions are exactly those of a state
+    already built is that state (as in LTL2BA): same cubes, same target
+    conjunctions, same marks, hence the same future. ``GFa & GFb & …`` then
+    builds one state instead of one per subset of pending ``F`` obligations.
+    """
     builder = _Builder(vwaa)
     if len(vwaa.initial) == 1:
-        start = [(vwaa.initial[0], builder.transitions(vwaa.initial[0]))]
+        start = (vwaa.initial[0], builder.transitions(vwaa.initial[0]))
     else:  # one initial state for the whole disjunction; no cycle goes through it
         union = [t for s in vwaa.initial for t in builder.transitions(s)]
         merged = builder.reduce(union, use_marks=False)
-        start = [(None, [(x, builder.marks(x)) for x, _ in merged])]
-    number: dict[Conjunction | None, int] = {start[0][0]: 0}
-    todo = start
+        start = (None, [(x, builder.marks(x)) for x, _ in merged])
+    number: dict[Conjunction | None, int] = {start[0]: 0}
+    # (The start of a disjunction is reduced ignoring marks: nothing may join it.)
+    by_transitions: dict[tuple[_Packed, ...], int] = {} if start[0] is None else {
+        tuple(start[1]): 0}
+    todo = [(0, start[1])]
     edges: list[TEdge] = []
+    n_states = 1
     while todo:
-        state, transitions = todo.pop()
-        src = number[state]
+        src, transitions = todo.pop()
         for packed, marks in transitions:
             cube, target = builder.unpack(packed)
             if target not in number:
-                number[target] = len(number)
-                todo.append((target, builder.transitions(target)))
+                out = builder.transitions(target)
+                key = tuple(out)
+                if key not in by_transitions:
+                    by_transitions[key] = n_states
+                    todo.append((n_states, out))
+                    n_states += 1
+                number[target] = by_transitions[key]
             edges.append((src, number[target], cube, marks))
-    return TGBA(vwaa.props, len(number), 0, len(vwaa.eventualities), tuple(sorted(edges)))
+    n_acc = len(vwaa.eventualities) + len(vwaa.buchi)
+    return TGBA(vwaa.props, n_states, 0, n_acc, tuple(sorted(edges)))

@@ -8,6 +8,12 @@ of the word; the empty conjunction ``0`` accepts everything. ``delta[q]`` lists 
 transitions of state ``q`` as a disjunction. The co-Büchi condition forbids
 staying forever in an *eventuality* (a ``U``, ``F`` or ``M`` state).
 
+A state ``G F b`` with ``b`` Boolean is kept whole, as a *Büchi state*: its
+only transition is the loop ``(true, {q})``, and a run that stays in it must
+read a letter of ``b`` infinitely often (Gastin and Oddoux would spawn an
+``F b`` state on every letter; conjunctions of ``GF`` then give one TGBA
+state per subset of pending ``F b``, all equivalent).
+
 Transitions are kept reduced: a transition ``(c, e)`` is dropped when another
 ``(c', e')`` has ``c ⊆ c'`` and ``e' ⊆ e`` (it asks less, on more letters), and
 transitions with the same conjunction have their cubes merged. Domination is
@@ -38,6 +44,7 @@ from planner.formulas.ast import (
     Until,
     WeakUntil,
 )
+from planner.formulas.implication import is_boolean
 
 Conjunction = int  # bit mask over state indices
 Transition = tuple[Cube, Conjunction]
@@ -55,6 +62,8 @@ class VWAA:
         delta: the transitions of each state (a disjunction).
         initial: the initial conjunctions (a disjunction).
         eventualities: the states that a run may not stay in forever.
+        buchi: the Büchi states ``G F b`` with the cubes of ``b``: a run that
+            stays in one forever reads a letter of its cubes infinitely often.
     """
 
     props: tuple[str, ...]
@@ -62,6 +71,7 @@ class VWAA:
     delta: tuple[tuple[Transition, ...], ...]
     initial: tuple[Conjunction, ...]
     eventualities: tuple[int, ...]
+    buchi: tuple[tuple[int, tuple[Cube, ...]], ...] = ()
 
 
 def undominated(items: Iterable[tuple[int, T]]) -> list[T]:
@@ -76,10 +86,15 @@ def undominated(items: Iterable[tuple[int, T]]) -> list[T]:
     kept: list[int] = []
     chosen: list[tuple[int, T]] = []
     for index, (key, item) in ranked:
-        if not any(k & ~key == 0 for k in kept):
+        missing = ~key
+        for k in kept:
+            if not k & missing:
+                break
+        else:
             kept.append(key)
             chosen.append((index, item))
-    return [item for _, item in sorted(chosen, key=lambda ix: ix[0])]
+    chosen.sort(key=lambda ix: ix[0])
+    return [item for _, item in chosen]
 
 
 def reduce_transitions(transitions: Iterable[Transition], n_props: int) -> list[Transition]:
@@ -114,6 +129,7 @@ class _Builder:
         self.index: dict[Formula, int] = {}
         self.states: list[Formula] = []
         self.memo: dict[Formula, list[Transition]] = {}
+        self.buchi: dict[Formula, tuple[Cube, ...]] = {}  # G F b -> cubes of b
 
     def state(self, f: Formula) -> Conjunction:
         """The conjunction made of the state of ``f`` alone (created if new)."""
@@ -161,6 +177,9 @@ class _Builder:
         loop = [(TRUE_CUBE, self.state(f))]
         if isinstance(f, Finally):  # F a = a | X F a
             return reduce_transitions(self.delta(f.arg) + loop, n)
+        if isinstance(f, Globally) and isinstance(f.arg, Finally) and is_boolean(f.arg.arg):
+            self.buchi[f] = tuple(cube for cube, _ in self.delta(f.arg.arg))  # a Büchi state
+            return loop
         if isinstance(f, Globally):  # G a = a & X G a
             return product(self.delta(f.arg), loop, n)
         a, b = self.delta(f.left), self.delta(f.right)  # type: ignore[attr-defined]
@@ -182,10 +201,12 @@ def build_vwaa(formula: Formula, props: Sequence[str]) -> VWAA:
     eventualities = tuple(
         i for i, f in enumerate(builder.states) if isinstance(f, Until | Finally | StrongRelease)
     )
+    buchi = tuple((builder.index[f], cubes) for f, cubes in builder.buchi.items())
     return VWAA(
         tuple(props),
         tuple(builder.states),
         tuple(delta),
         tuple(initial),
         eventualities,
+        tuple(sorted(buchi)),
     )

@@ -108,8 +108,14 @@ def _boolean_implies(f: Formula, g: Formula) -> bool:
     return True
 
 
-_MONOTONE = (Until, Release, WeakUntil, StrongRelease)
+_MONOTONE = frozenset({Until, Release, WeakUntil, StrongRelease})
 _WEAKER = {Until: (Until, WeakUntil), StrongRelease: (StrongRelease, Release)}
+_LEFT_IN_RIGHT = frozenset({Finally, Until, WeakUntil})  # hold when their second part does
+_RELEASES = frozenset({Release, StrongRelease})
+_UNTILS = frozenset({Until, WeakUntil})
+_UNARY = frozenset({Not, Next, Finally, Globally})
+_NEXT_OR_F = frozenset({Next, Finally})
+_NEXT_OR_G = frozenset({Next, Globally})
 
 
 @lru_cache(maxsize=_CACHE)
@@ -117,57 +123,68 @@ def implies(f: Formula, g: Formula) -> bool:
     """Sound syntactic check that every word satisfying ``f`` satisfies ``g``.
 
     Both formulas must be in negation normal form. A False answer means
-    "not proved", not "does not imply".
+    "not proved", not "does not imply". (Node types are compared with ``is``:
+    the operator classes have no subclasses.)
     """
-    if f == g or isinstance(g, TrueF) or isinstance(f, FalseF):
+    tf, tg = type(f), type(g)
+    if tg is TrueF or tf is FalseF:
         return True
-    if isinstance(f, TrueF) or isinstance(g, FalseF):
+    if tf is TrueF or tg is FalseF:
         return False
+    if f is g or (f._hash == g._hash and f == g):  # type: ignore[attr-defined]
+        return True
+    if not _props(f) & _props(g):
+        return False  # no shared proposition: only a false f or a valid g (simplified away)
     if is_boolean(f) and is_boolean(g):
         return _boolean_implies(f, g)
     # Exact decompositions first.
-    if isinstance(f, Or):
-        return implies(f.left, g) and implies(f.right, g)
-    if isinstance(g, And):
-        return implies(f, g.left) and implies(f, g.right)
-    if isinstance(f, And) and (implies(f.left, g) or implies(f.right, g)):
+    if tf is Or:
+        return implies(f.left, g) and implies(f.right, g)  # type: ignore[attr-defined]
+    if tg is And:
+        return implies(f, g.left) and implies(f, g.right)  # type: ignore[attr-defined]
+    if tf is And and (implies(f.left, g) or implies(f.right, g)):  # type: ignore[attr-defined]
         return True
-    if isinstance(g, Or) and (implies(f, g.left) or implies(f, g.right)):
+    if tg is Or and (implies(f, g.left) or implies(f, g.right)):  # type: ignore[attr-defined]
         return True
     # g is weaker than one of its parts.
-    if isinstance(g, Finally | Until | WeakUntil) and implies(f, _second(g)):
+    if tg in _LEFT_IN_RIGHT and implies(f, _second(g)):
         return True
-    if isinstance(g, Release | StrongRelease) and implies(f, g.left) and implies(f, g.right):
+    if tg in _RELEASES and implies(f, g.left) and implies(f, g.right):  # type: ignore[attr-defined]
         return True
     # f is stronger than one of its parts.
-    if isinstance(f, Globally) and implies(f.arg, g):
+    if tf is Globally and implies(f.arg, g):  # type: ignore[attr-defined]
         return True
-    if isinstance(f, Release | StrongRelease) and implies(f.right, g):
+    if tf in _RELEASES and implies(f.right, g):  # type: ignore[attr-defined]
         return True
-    if isinstance(f, Until | WeakUntil) and implies(f.left, g) and implies(f.right, g):
+    if tf in _UNTILS and implies(f.left, g) and implies(f.right, g):  # type: ignore[attr-defined]
         return True
     # Monotonicity of the operators.
-    if isinstance(f, Unary) and type(f) is type(g) and implies(f.arg, g.arg):  # type: ignore[attr-defined]
+    if tf in _UNARY and tf is tg and implies(f.arg, g.arg):  # type: ignore[attr-defined]
         return True
-    if isinstance(f, _MONOTONE) and type(g) in _WEAKER.get(type(f), (type(f),)):
+    if tf in _MONOTONE and tg in _WEAKER.get(tf, (tf,)):
         if implies(f.left, g.left) and implies(f.right, g.right):  # type: ignore[attr-defined]
             return True
     # Closure properties of the syntactic classes.
     if is_eventual(g):
-        if isinstance(f, Next | Finally) and implies(f.arg, g):
+        if tf in _NEXT_OR_F and implies(f.arg, g):  # type: ignore[attr-defined]
             return True
-        if isinstance(f, Until) and implies(f.right, g):
+        if tf is Until and implies(f.right, g):  # type: ignore[attr-defined]
             return True
-        if isinstance(f, StrongRelease) and implies(f.left, g):
+        if tf is StrongRelease and implies(f.left, g):  # type: ignore[attr-defined]
             return True
     if is_universal(f):
-        if isinstance(g, Next | Globally) and implies(f, g.arg):
+        if tg in _NEXT_OR_G and implies(f, g.arg):  # type: ignore[attr-defined]
             return True
-        if isinstance(g, Release) and implies(f, g.right):
+        if tg is Release and implies(f, g.right):  # type: ignore[attr-defined]
             return True
-        if isinstance(g, WeakUntil) and implies(f, g.left):
+        if tg is WeakUntil and implies(f, g.left):  # type: ignore[attr-defined]
             return True
     return False
+
+
+@lru_cache(maxsize=_CACHE)
+def _props(f: Formula) -> frozenset[str]:
+    return frozenset(atomic_propositions(f))
 
 
 def _second(g: Formula) -> Formula:

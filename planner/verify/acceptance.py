@@ -8,7 +8,8 @@
   :mod:`planner.automata.degen`.
 * :func:`vwaa_accepts`: the very weak alternating automaton evaluated like a
   formula: each state's truth at each position is a least (eventualities) or
-  greatest fixpoint of its transitions, states below it evaluated first.
+  greatest fixpoint of its transitions, states below it evaluated first (a
+  Büchi state ``G F b`` by the nested fixpoint of ``GF b``).
 """
 
 from __future__ import annotations
@@ -157,10 +158,35 @@ def vwaa_accepts(v: VWAA, batch: LassoBatch) -> np.ndarray:
     each word of ``batch``."""
     letters, succ = batch.letters, batch.succ
     eventual = set(v.eventualities)
+    buchi = dict(v.buchi)
     value: dict[int, np.ndarray] = {}
+
+    def enabled(cube: tuple[int, int]) -> np.ndarray:
+        return ((letters & cube[0]) == cube[0]) & ((letters & cube[1]) == 0)
+
+    def buchi_state(q: int) -> np.ndarray:
+        """``G F b``: stay forever (the loop on true), reading b infinitely often:
+        ``νX. μY. (b ∧ X∘succ) ∨ Y∘succ``."""
+        b = np.zeros(letters.shape, bool)
+        for cube in buchi[q]:
+            b |= enabled(cube)
+        outer = np.ones(letters.shape, bool)
+        while True:
+            inner = np.zeros(letters.shape, bool)
+            while True:
+                new = (b & outer[:, succ]) | inner[:, succ]
+                if np.array_equal(new, inner):
+                    break
+                inner = new
+            if np.array_equal(inner, outer):
+                return outer
+            outer = inner
 
     def state(q: int) -> np.ndarray:
         if q in value:
+            return value[q]
+        if q in buchi:
+            value[q] = buchi_state(q)
             return value[q]
         parts = []  # per transition: (enabled and other targets true, self in target)
         for (pos, neg), target in v.delta[q]:
