@@ -120,8 +120,9 @@ def test_automaton_uses_only_its_props() -> None:
 def test_planner_imports_without_jax() -> None:
     code = (
         "import sys; sys.modules['jax'] = None\n"
-        "import planner.formulas, planner.automata, planner.planning, planner.errors\n"
-        "import planner.ltl, planner.buchi, planner.search, planner.monitor\n"
+        "import planner, planner.formulas, planner.automata, planner.planning\n"
+        "import planner.verify, planner.errors, planner.ltl, planner.search, planner.monitor\n"
+        "planner.plan('F a'), planner.Monitor('F a')\n"
         "print(planner.translate('GF a').n_states)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
