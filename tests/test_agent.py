@@ -83,3 +83,15 @@ def test_bad_formulas_fail_before_running(agent):
         agent.run("F z", episodes=2)
     with pytest.raises(NoExecutablePlanError):
         agent.run("F(a & b)", episodes=2)  # two letters never hold at once
+
+
+def test_batched_runs_keep_memory_bounded_and_give_the_same_episodes(agent):
+    whole = agent.run("F(a & F b)", episodes=10, seed=3, timeout=40)
+    split = agent.run("F(a & F b)", episodes=10, seed=3, timeout=40, batch_size=4,
+                      progress=False)
+    np.testing.assert_array_equal(whole.success, split.success)
+    np.testing.assert_array_equal(whole.steps, split.steps)
+    assert split.traces.shape[0] == 4 and len(split.plans) == 4
+    np.testing.assert_array_equal(whole.traces[:4], split.traces)
+    with pytest.raises(ValueError, match="no episodes"):
+        agent.run_tasks([], seed=0)

@@ -28,6 +28,7 @@ For a batch of episodes (paper Sec. 3.2):
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -69,10 +70,13 @@ class RunResult:
         steps: int ``[N]`` env steps until success held for good (-1 if no success).
         discounted_return: float ``[N]``: ``γ^steps`` for successful episodes, else 0.
         accepting_visits: int ``[N]``: accepting-state visits (progress on ω-formulas).
-        traces: bool ``[N, T + 1, P]`` labels of the visited states, ``s_0 … s_T``.
-        positions: float ``[N, T + 1, 2]`` the agent's position at every step.
-        plans: the plan used by each episode (the last one when replanning).
-        layouts: per-episode layout arrays (env specific) for drawing.
+        traces: bool ``[K, T + 1, P]`` labels of the visited states, ``s_0 … s_T``, of
+            the first ``K`` episodes: all of them (``K = N``) unless the run was split
+            into batches (``N > batch_size``), then those of the first batch (memory).
+        positions: float ``[K, T + 1, 2]`` the agent's position at every step.
+        plans: the plan used by each of the first ``K`` episodes (the last one when
+            replanning).
+        layouts: layout arrays (env specific) of the first ``K`` episodes, for drawing.
         props: the propositions (trace columns).
         seed: the seed the episodes were drawn with.
     """
@@ -97,6 +101,24 @@ class RunResult:
     @property
     def mean_discounted_return(self) -> float:
         return float(self.discounted_return.mean())
+
+    def _replace_scalars_only(self) -> RunResult:
+        """This result without its traces, positions, plans and layouts (memory)."""
+        return dataclasses.replace(self, traces=self.traces[:0], positions=self.positions[:0],
+                                   plans=(), layouts={})
+
+    @staticmethod
+    def combine(parts: Sequence[RunResult], formulas: tuple[str, ...]) -> RunResult:
+        """Batches of one run, in order: per-episode scalars concatenated, traces,
+        positions, plans and layouts from the batches that kept them."""
+        def cat(name: str) -> np.ndarray:
+            return np.concatenate([getattr(p, name) for p in parts])
+
+        first = parts[0]
+        return RunResult(formulas, cat("verdicts"), cat("success"), cat("steps"),
+                         cat("discounted_return"), cat("accepting_visits"), cat("traces"),
+                         cat("positions"), tuple(x for p in parts for x in p.plans),
+                         first.layouts, first.props, first.seed)
 
 
 class LTLAgent:
@@ -219,8 +241,16 @@ class LTLAgent:
     def run_tasks(self, formulas: Sequence[str], seed: int = 0, *, timeout: int | None = None,
                   sigma: float | None = None, replan_every: int | None = None,
                   random_path: bool = False, initial_state: Any = None,
-                  replan_on_progress: bool = False) -> RunResult:
-        """Run one episode per formula, all in one batch.
+                  replan_on_progress: bool = False, batch_size: int = 4096,
+                  progress: bool | None = None) -> RunResult:
+        """Run one episode per formula, in batches of at most ``batch_size`` episodes.
+
+        Memory does not grow with N beyond the per-episode scalars: each batch is
+        planned, rolled out and judged on its own, and only the first batch's traces,
+        positions, plans and layouts are kept (see :class:`RunResult`). Episode ``i``
+        gets the same layout whatever the batch size (its reset key is the i-th of
+        ``N``); each batch's rollout has its own PRNG stream, so only stochastic
+        choices (randomised blocking, random paths) depend on the batching.
 
         Args:
             formulas: N LTL formulas over this env's propositions (Spot syntax).
@@ -233,21 +263,61 @@ class LTLAgent:
                 it completes a step of its plan (checked every ``replan_every`` steps,
                 default every step), instead of every episode every h steps.
             initial_state: a batched env state to start from (hand-made layouts);
-                default ``N`` fresh resets.
+                default ``N`` fresh resets. Given, the episodes run as one batch.
+            batch_size: episodes per batch.
+            progress: a progress bar over batches (default: when there are several).
 
         Raises:
             planner errors (:class:`planner.search.PlanningError`,
             :class:`planner.ltl.LTLSyntaxError`) before anything runs.
         """
         formulas = tuple(formulas)
-        n = len(formulas)
+        if not formulas:
+            raise ValueError("no episodes to run (formulas is empty)")
+        if batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {batch_size}")
         for f in set(formulas):  # parse/translate/check every formula up front
             self.planner(f)
+        options = dict(timeout=timeout, sigma=sigma, replan_every=replan_every,
+                       random_path=random_path, replan_on_progress=replan_on_progress)
+        n = len(formulas)
+        if initial_state is not None or n <= batch_size:
+            keys = None if initial_state is not None else jax.random.split(
+                jax.random.PRNGKey(seed), n)
+            return self._run_batch(formulas, seed, keys, initial_state,
+                                   np.random.default_rng(seed), 1, **options)
+        keys = jax.random.split(jax.random.PRNGKey(seed), n)
+        rng = np.random.default_rng(seed)
+        starts = range(0, n, batch_size)
+        bar = None
+        if progress is not False:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=n, unit="ep", dynamic_ncols=True, leave=False)
+        parts = []
+        for b, lo in enumerate(starts):
+            hi = min(lo + batch_size, n)
+            r = self._run_batch(formulas[lo:hi], seed, keys[lo:hi], None, rng, 1 + b,
+                                **options)
+            parts.append(r if b == 0 else r._replace_scalars_only())
+            if bar is not None:
+                bar.update(hi - lo)
+        if bar is not None:
+            bar.close()
+        return RunResult.combine(parts, formulas)
+
+    def _run_batch(self, formulas: tuple[str, ...], seed: int, keys: Any, initial_state: Any,
+                   rng: np.random.Generator, rollout_stream: int, *, timeout: int | None,
+                   sigma: float | None, replan_every: int | None, random_path: bool,
+                   replan_on_progress: bool) -> RunResult:
+        """One batch of :meth:`run_tasks`: reset (``keys``) or ``initial_state``, plan,
+        roll out (PRNG stream ``rollout_stream`` of ``seed``), judge.
+
+        """
+        n = len(formulas)
         timeout = self.setup.timeout if timeout is None else int(timeout)
         sigma = jnp.float32(self.setup.sigma if sigma is None else sigma)
-        rng = np.random.default_rng(seed)
         if initial_state is None:
-            keys = jax.random.split(jax.random.PRNGKey(seed), n)
             state = jax.jit(jax.vmap(self.env.reset))(keys)
         else:
             state = initial_state
@@ -259,7 +329,7 @@ class LTLAgent:
         every = int(replan_every) if replan_every else (1 if replan_on_progress else timeout)
         chunk = min(every, timeout)
         labels_parts, xy_parts, done = [], [], 0
-        key = jax.random.fold_in(jax.random.PRNGKey(seed), 1)
+        key = jax.random.fold_in(jax.random.PRNGKey(seed), rollout_stream)
         while done < timeout:
             length = min(chunk, timeout - done)
             key, sub = jax.random.split(key)
