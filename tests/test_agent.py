@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from gcrl_ltl.agent import LTLAgent
-from planner.ltl import LTLSyntaxError
-from planner.search import NoExecutablePlanError, UnknownPropositionError
+from planner.formulas import LTLSyntaxError
+from planner.planning.search import NoExecutablePlanError, UnknownPropositionError
 
 # A hand-made layout: every letter twice, empty rows 1 and 4 and columns 2 and 5.
 LAYOUT = [

@@ -5,7 +5,7 @@ import numpy as np
 
 from gcrl_ltl import plan_arrays
 from gcrl_ltl.reach_avoid import reach_avoid
-from planner.search import Plan, PlanStep
+from planner.planning.search import Plan, PlanStep
 
 # 3 propositions (a, b, c), 4 actions.
 Q = jnp.array([

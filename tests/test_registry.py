@@ -11,7 +11,7 @@ import envs_mjx
 from gcrl_ltl import config as C
 from gcrl_ltl.suites import suite_families
 from gcrl_ltl.tasks import FAMILIES, sample_tasks
-from planner.conjunctions import planner_for
+from planner.planning.conjunctions import planner_for
 
 NAMES = envs_mjx.names()
 

@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from planner.search import Plan, PlanStep
+from planner.planning.search import Plan, PlanStep
 
 
 class PlanArrays(NamedTuple):
