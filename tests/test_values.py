@@ -122,6 +122,21 @@ def test_goal_value_regression_learns_the_chain():
     np.testing.assert_allclose(r2l, 0.9 ** (ENV.n - 2), atol=0.05)
 
 
+def test_per_leg_regression_on_measured_returns_learns_the_chain():
+    cfg = GoalValueConfig(hidden=(32,), lr=3e-3, rounds=6, num_envs=32, length=20,
+                          samples_per_round=2048, epochs=4, minibatch_size=128, query="leg",
+                          target="return", gamma=0.9)
+    init, one_round = make_goal_value_trainer(ENV, _optimal_act, _analytic_values, cfg)
+    gs = init(jax.random.key(0))
+    for _ in range(cfg.rounds):
+        gs, m = one_round(gs, None)
+    assert float(m.loss) < 5e-3
+    start = jax.nn.one_hot(jnp.array([1, 2, 3, 4]), ENV.n)
+    left, right = (jnp.broadcast_to(v, (4, 2)) for v in ENV.goal_vectors)
+    np.testing.assert_allclose(goal_value(gs.params, start, left, right), 0.9 ** (ENV.n - 2),
+                               atol=0.05)
+
+
 def test_goal_value_loss_ignores_same_goal_and_invalid():
     gv_params = init_goal_value(jax.random.key(1), ENV.n, 2, (8,))
     base = jnp.ones((2, ENV.n))
@@ -134,3 +149,153 @@ def test_goal_value_loss_ignores_same_goal_and_invalid():
     loss1 = goal_value_loss(gv_params, base, g_from, targets, jnp.array([True, False]),
                             ENV.goal_vectors)
     np.testing.assert_allclose(loss1, (float(pred[0]) - 0.3) ** 2, rtol=1e-5)
+
+
+# ----------------------------------------------------------------------------- issue 8
+
+
+def test_letters_view_is_rolled_onto_the_nearest_instance():
+    from gcrl_ltl.goal_value_inputs import letters_centre_on
+
+    lm = -np.ones((7, 7), int)
+    lm[3, 5], lm[0, 0] = 0, 0          # a: 2 moves right of the agent (centre), and far
+    lm[1, 3], lm[5, 3] = 1, 1          # b: 2 up and 2 down, a tie
+    obs = np.zeros((13, 7, 7), np.float32)
+    for p in (0, 1):
+        obs[p][lm == p] = 1
+    obs[12, 3, 3] = 1
+    views, weight = letters_centre_on(jnp.asarray(obs.reshape(-1)), jnp.array(0), 12)
+    v = np.asarray(views).reshape(2, 13, 7, 7)
+    assert v[0, 0, 3, 3] == 1 and v[0, 12, 3, 3] == 1  # standing on a, agent channel kept
+    assert v[0, 0, 3, 1] == 0 and v[0, 1, 1, 1] == 1   # everything moved 2 left
+    np.testing.assert_array_equal(np.asarray(weight), [1, 0])
+    _, weight_b = letters_centre_on(jnp.asarray(obs.reshape(-1)), jnp.array(1), 12)
+    np.testing.assert_array_equal(np.asarray(weight_b), [1, 1])
+    here, w_here = letters_centre_on(jnp.asarray(obs.reshape(-1)), jnp.array(-1), 12)
+    np.testing.assert_array_equal(np.asarray(here)[0], obs.reshape(-1))
+    np.testing.assert_array_equal(np.asarray(w_here), [1, 0])
+
+
+def test_zone_centres_are_decoded_from_the_lidar():
+    import envs_mjx
+    from gcrl_ltl.goal_value_inputs import zones_decode
+
+    env = envs_mjx.make("zones")
+    state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(3), 256))
+    xy, found = (np.asarray(a) for a in zones_decode(state.obs))
+    rel = np.asarray(state.info["zones"]).reshape(256, 4, 2, 2) - np.asarray(
+        state.pipeline_state.qpos[:, None, None, :2])
+    nearest = np.take_along_axis(rel, np.linalg.norm(rel, axis=-1).argmin(-1)[..., None, None],
+                                 axis=-2)[..., 0, :]
+    err = np.linalg.norm(xy[..., 0, :] - nearest, axis=-1)
+    assert found[..., 0].all() and np.mean(err < 1e-3) > 0.97
+    assert found[..., 1].mean() > 0.85
+
+
+def test_legs_and_their_samples():
+    from gcrl_ltl.goal_value_train import find_legs, leg_samples
+
+    reward = np.zeros((10, 2))
+    reward[[2, 5, 8], 0] = 1           # env 0: legs [0..2], [3..5], [6..8]
+    reward[[4], 1] = 1                 # env 1: one leg, then one never finished
+    goal = np.zeros((10, 2), int)
+    goal[:3, 0], goal[3:6, 0], goal[6:, 0] = 1, 2, 3
+    goal[:5, 1], goal[5:, 1] = 4, 0
+    legs = find_legs(reward, goal)
+    np.testing.assert_array_equal(legs.n, [0, 0, 0, 1])
+    np.testing.assert_array_equal(legs.start, [0, 3, 6, 0])
+    np.testing.assert_array_equal(legs.end, [2, 5, 8, 4])
+    np.testing.assert_array_equal(legs.goal, [1, 2, 3, 4])
+    np.testing.assert_array_equal(legs.has_next, [True, True, False, False])
+    s = leg_samples(legs, 10, 0.5, np.random.default_rng(0), from_here=True)
+    pair = s.g_from >= 0
+    # pairs (1 -> 2) at states 0..3 and (2 -> 3) at 3..6, each a 3-step next leg
+    np.testing.assert_array_equal(s.t[pair], [0, 1, 2, 3, 3, 4, 5, 6])
+    np.testing.assert_array_equal(s.g_to[pair], [2] * 4 + [3] * 4)
+    np.testing.assert_allclose(s.ret[pair], 0.25)
+    np.testing.assert_array_equal(s.arrival[pair], [3] * 4 + [6] * 4)
+    here = ~pair
+    assert len(s.t[here]) == 3 + 3 + 3 + 5
+    np.testing.assert_allclose(s.ret[here][:3], [0.25, 0.5, 1.0])  # from 0, 1, 2 to reach at 2
+
+
+def test_every_input_kind_agrees_across_query_pairs_and_table():
+    from gcrl_ltl.goal_value_inputs import ZONES_FEATURES
+    from gcrl_ltl.values import (
+        GoalValueSpec,
+        goal_value_query,
+        goal_value_to_goals,
+    )
+
+    cases = [(GoalValueSpec("letters_centred", "linear", "goal_value"), 13 * 49, 12, 49),
+             (GoalValueSpec("zones_geometry", "sigmoid", "goal_value"), 76, 4, 24)]
+    for spec, b, p, g in cases:
+        gv = init_goal_value(jax.random.key(0), b, g, (16,), spec)
+        assert gv[0]["w"].shape[0] == (b + g if spec.input == "letters_centred"
+                                       else ZONES_FEATURES)
+        base = jax.random.uniform(jax.random.key(1), (3, b))
+        vecs = jax.random.uniform(jax.random.key(2), (p, g))
+        pairs = goal_value_pairs(gv, base, vecs, spec=spec)
+        assert pairs.shape == (3, p, p)
+        for i, j in [(0, 1), (p - 1, 0)]:
+            q = goal_value_query(gv, base, jnp.full(3, i), jnp.full(3, j), vecs, spec=spec)
+            np.testing.assert_allclose(q, pairs[:, i, j], rtol=1e-4, atol=1e-5)
+        here = goal_value_to_goals(gv, base, jnp.full(3, -1), vecs, spec=spec)
+        v_params = nn.init(jax.random.key(4), (b + g, 8, 1))
+        table = goal_value_table(v_params, gv, base, vecs, spec=spec)
+        np.testing.assert_allclose(table[:, 0], np.clip(here, 1e-6, 1), rtol=1e-4, atol=1e-6)
+
+
+def _agent(name):
+    from gcrl_ltl.agent import LTLAgent
+
+    return LTLAgent.load(name)
+
+
+def _table(agent, state):
+    return np.asarray(agent._values_table(state.obs[None]))[0]  # [P + 1, P]
+
+
+def _place(lm, letter, cells):
+    """Move ``letter``'s two cells to ``cells`` by swapping with what is there."""
+    for target in cells:
+        if lm[target] == letter:
+            continue
+        src = next(tuple(rc) for rc in np.argwhere(lm == letter) if tuple(rc) not in cells)
+        lm[src], lm[target] = lm[target], lm[src]
+
+
+def test_shipped_letters_goal_value_ranks_the_nearer_next_goal_higher():
+    """In real layouts, rearranged: the nearest a is 2 moves from the agent, a b next to
+    it, both c 6 moves from it: 𝒱(s, a, b) > 𝒱(s, a, c), and from where the agent stands
+    a (2 moves) beats c (>= 4 moves)."""
+    agent = _agent("letters")
+    env = agent.env
+    a, b, c = (agent.props.index(x) for x in "abc")
+    offsets = {a: [(0, 2), (5, 5)], b: [(0, 3), (3, 3)], c: [(3, 6), (4, 5)]}
+    for seed in range(4):
+        lm, start = (np.array(x) for x in env.sample_layout(jax.random.PRNGKey(seed)))
+        for letter, offs in offsets.items():
+            _place(lm, letter, [tuple((start + np.array(o)) % 7) for o in offs])
+        state = env.make_state(lm, start)
+        t = _table(agent, state)
+        assert t[1 + a, b] > t[1 + a, c] + 0.1, (seed, t[1 + a, b], t[1 + a, c])
+        assert t[0, a] > t[0, c], (seed, t[0, a], t[0, c])
+
+
+def test_shipped_zones_goal_value_ranks_the_nearer_next_zone_higher():
+    """The robot's nearest j zone has an r zone 1.2 m away and both w zones >= 2.6 m away."""
+    agent = _agent("zones")
+    env = agent.env
+    cases = [  # zone i has colour "jrwy"[i // 2]
+        np.array([[1.0, 0.0], [-2.0, 2.0], [1.0, 1.2], [-2.0, -2.0],
+                  [-2.0, -0.2], [-0.5, 2.2], [2.0, -1.5], [-0.2, -1.8]]),
+        np.array([[0.0, 1.0], [2.0, -2.0], [-1.2, 1.0], [2.0, 2.0],
+                  [0.2, -2.0], [-2.0, -1.2], [1.8, 0.2], [-1.8, 2.0]]),
+    ]
+    j, r, w = (agent.props.index(x) for x in "jrw")
+    for heading in (0.0, 2.0):
+        for zones in cases:
+            state = env.reset_to(jax.random.PRNGKey(0), zones, jnp.zeros(2), jnp.float32(heading))
+            t = _table(agent, state)
+            assert t[1 + j, r] > t[1 + j, w] + 0.02, (t[1 + j, r], t[1 + j, w])

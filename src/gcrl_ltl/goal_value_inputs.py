@@ -98,7 +98,7 @@ ZONES_SENSORS = 12
 """Robot sensor entries before the lidar (accelerometer, gyro, magnetometer, velocimeter)."""
 ZONE_RADIUS = 0.25
 """A colour's proposition holds within this distance of its zone centre."""
-ZONES_FEATURES = 28 + 64 + 12
+ZONES_FEATURES = 28
 """Size of :func:`zones_features`."""
 _MISSING = 8.0  # distance given to an instance the lidar hides (farther than the arena)
 
@@ -171,35 +171,6 @@ def _norm(v: jax.Array) -> jax.Array:
     return jnp.sqrt(jnp.sum(v * v, -1) + 1e-12)
 
 
-def zones_lidar(rel: jax.Array, seen: jax.Array, cos: jax.Array, sin: jax.Array,
-                bins: int = 16) -> jax.Array:
-    """Safety Gym's pseudo-lidar (``envs_mjx.zones``) from zone offsets.
-
-    Args:
-        rel: ``[..., C, K, 2]`` world-frame offsets of the zones from the viewpoint.
-        seen: bool ``[..., C, K]``; unseen zones light nothing.
-        cos, sin: ``[...]`` the robot's heading.
-        bins: bins per colour.
-
-    Returns:
-        ``[..., C · bins]``, colour-major, as the observation's lidar.
-    """
-    c, s = cos[..., None, None], sin[..., None, None]
-    ex = c * rel[..., 0] + s * rel[..., 1]
-    ey = -s * rel[..., 0] + c * rel[..., 1]
-    value = jnp.where(seen, jnp.exp(-jnp.hypot(ex, ey)), 0.0)                   # [..., C, K]
-    pos = (jnp.arctan2(ey, ex) % (2.0 * math.pi)) * (bins / (2.0 * math.pi))
-    k = jnp.floor(pos)
-    alias = (pos - k)[..., None]
-    k = k.astype(jnp.int32)[..., None] % bins
-    b = jnp.arange(bins)
-    light = jnp.where(b == k, 1.0, 0.0)
-    light = jnp.maximum(light, jnp.where(b == (k + 1) % bins, alias, 0.0))
-    light = jnp.maximum(light, jnp.where(b == (k - 1) % bins, 1.0 - alias, 0.0))
-    out = (light * value[..., None]).max(-2)                                     # [..., C, bins]
-    return out.reshape(*out.shape[:-2], -1)
-
-
 def zones_features(base_obs: jax.Array, g_from: jax.Array, g_to: jax.Array) -> jax.Array:
     """Geometric features of the legs "to g_from, then to g_to" (module docstring).
 
@@ -212,10 +183,7 @@ def zones_features(base_obs: jax.Array, g_from: jax.Array, g_to: jax.Array) -> j
         ``[..., ZONES_FEATURES]``: for the two g_i zones their offsets (2 + 2), lengths
         (2) and a seen flag; for each (g_i zone, g_j zone) pair the offset from the
         g_i zone's entry point to the g_j zone, its Euclidean and L1 lengths (4 × 4);
-        the g_j second-zone flag; world velocity (2); heading (cos, sin); the lidar
-        as it would read at the entry point of the nearest g_i zone, with the current
-        heading (64, from the decoded zones; the observed lidar for ``g_from = -1``);
-        the observed robot sensors (12).
+        the g_j second-zone flag; world velocity (2); heading (cos, sin).
     """
     xy, found = zones_decode(base_obs)
     gi = jnp.clip(g_from, 0, xy.shape[-3] - 1)
@@ -233,10 +201,8 @@ def zones_features(base_obs: jax.Array, g_from: jax.Array, g_to: jax.Array) -> j
     sin, cos = -2.0 * base_obs[..., 6], -2.0 * base_obs[..., 7]
     vx, vy = base_obs[..., 9], base_obs[..., 10]
     vel = jnp.stack([cos * vx - sin * vy, sin * vx + cos * vy], -1)
-    lidar = zones_lidar(xy - entry[..., None, None, 0, :], found, cos, sin)
-    lidar = jnp.where(here1, base_obs[..., ZONES_SENSORS:ZONES_SENSORS + lidar.shape[-1]], lidar)
     return jnp.concatenate([
         p.reshape(*p.shape[:-2], 4), p_len, jnp.where(here1, 1.0, p_ok[..., 1:].astype(p.dtype)),
         pair.reshape(*pair.shape[:-3], 16), q_ok[..., 1:].astype(p.dtype),
-        vel, jnp.stack([cos, sin], -1), lidar, base_obs[..., :ZONES_SENSORS],
+        vel, jnp.stack([cos, sin], -1),
     ], -1)

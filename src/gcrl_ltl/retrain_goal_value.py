@@ -42,7 +42,7 @@ REFIT: dict[str, dict[str, Any]] = {
                 "minibatch_size": 256, "states_per_leg": 0, "seed": 1},
     "zones": {"input": "zones_geometry", "head": "sigmoid", "query": "leg",
               "target": "return", "rule": "policy_mode", "gamma": 0.998,
-              "first_step": "critic", "hidden": (128, 128), "lr": 1e-3, "rounds": 24,
+              "first_step": "critic", "hidden": (128, 128), "lr": 1e-3, "rounds": 96,
               "num_envs": 256, "length": 1000, "samples_per_round": 32768, "epochs": 4,
               "minibatch_size": 512, "states_per_leg": 4, "seed": 1},
 }
