@@ -1,5 +1,7 @@
 """Task samplers: determinism, parsability, and the LTL2Action shape and ranges."""
 
+import functools
+
 import pytest
 
 from gcrl_ltl.tasks import FAMILIES, sample_tasks
@@ -41,15 +43,30 @@ def term_props(t):
     return {t.left.name, t.right.name}
 
 
+@functools.cache
+def _props(family):
+    """The propositions a family's formulas are drawn over: its env's (LetterWorld's for
+    the generic samplers)."""
+    env = FAMILIES[family].env
+    if env in (None, "letters"):
+        return LETTERS
+    if env == "zones":
+        return ZONES
+    import envs_mjx
+
+    return tuple(envs_mjx.make(env).propositions)
+
+
 @pytest.mark.parametrize("family", [f for f in FAMILIES if f != "fixed"])
 def test_every_family_parses_and_is_reproducible(family):
-    props = ZONES if FAMILIES[family].env == "zones" else LETTERS
+    props = _props(family)
     tasks = sample_tasks(family, 20, props, seed=3)
     assert tasks == sample_tasks(family, 20, props, seed=3)
     assert tasks[:5] == sample_tasks(family, 5, props, seed=3)
     for task in tasks:
         assert set(ltl.atomic_propositions(ltl.parse(task))) <= set(props)
-    if family != "zones_omega_stability":  # only 4 formulas exist
+    if FAMILIES[family].sampler.__name__ != "fixed_sampler" and (
+            family != "zones_omega_stability"):  # fixed formulas; FG a: only 4 formulas exist
         assert tasks != sample_tasks(family, 20, props, seed=4)
 
 
