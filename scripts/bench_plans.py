@@ -3,7 +3,7 @@
     python scripts/bench_plans.py                      # both envs, defaults (a few minutes)
     python scripts/bench_plans.py --env letters --episodes 1000
     python scripts/bench_plans.py --env zones --episodes 300 --families or seq_or
-    python scripts/bench_plans.py --variants planned replan uniform random
+    python scripts/bench_plans.py --variants all         # + first step critic/𝒱, constant 𝒱
 
 Per family and planning variant: success (the monitor's verdict), mean steps of
 the successful episodes, the optimum (LetterWorld: exact fewest moves over the
@@ -25,6 +25,7 @@ from gcrl_ltl.agent import LTLAgent
 from gcrl_ltl.plan_bench import FAMILIES, HEADER, VARIANTS, format_rows, run_family
 
 DEFAULT_EPISODES = {"letters": 300, "zones": 60}
+DEFAULT_VARIANTS = ("planned", "replan", "uniform", "random")
 CHECK_EVERY = {"letters": 1, "zones": 10}  # steps between checks for completed sub-goals
 
 
@@ -36,11 +37,13 @@ def main() -> None:
                         "zones 60)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--families", nargs="+", help="subset of: or seq_or conj danger")
-    parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS)
+    parser.add_argument("--variants", nargs="+", default=list(DEFAULT_VARIANTS),
+                        choices=(*VARIANTS, "all"), help="default: " + " ".join(DEFAULT_VARIANTS))
     parser.add_argument("--check-every", type=int,
                         help="replan variant: steps between sub-goal checks (letters 1, zones 10)")
     args = parser.parse_args()
     envs = ("letters", "zones") if args.env == "both" else (args.env,)
+    variants = VARIANTS if "all" in args.variants else tuple(args.variants)
     print(f"# bench_plans: seed {args.seed}, device {jax.devices()[0]}", flush=True)
     for env in envs:
         agent = LTLAgent.load(args.agent or env)
@@ -54,7 +57,7 @@ def main() -> None:
         for family in FAMILIES[env]:
             if args.families and family.name not in args.families:
                 continue
-            rows = run_family(agent, family, episodes, args.seed, args.variants, check)
+            rows = run_family(agent, family, episodes, args.seed, variants, check)
             for line in format_rows(rows):
                 print(line, flush=True)
         print(f"# {env}: {time.perf_counter() - start:.0f} s")
