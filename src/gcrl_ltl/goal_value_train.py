@@ -328,8 +328,8 @@ class LegSamples(NamedTuple):
 
 
 def _leg_states(lo: np.ndarray, hi: np.ndarray, k: int, rng: np.random.Generator):
-    """``(row, t)``: for each interval ``[lo, hi]`` its two ends and ``k - 2`` random
-    states (every state when ``k == 0``)."""
+    """``(row, t)``: for each interval ``[lo, hi]`` (int ``[K]`` each) its start, its end
+    and ``k - 2`` random states (``k = 1``: the start only; ``k = 0``: every state)."""
     if k == 0:
         size = hi - lo + 1
         row = np.repeat(np.arange(len(lo)), size)
@@ -385,7 +385,9 @@ class GoalValueState(NamedTuple):
 
 
 class GoalValueMetrics(NamedTuple):
-    """Per-round diagnostics (scalars)."""
+    """Per-round diagnostics (scalars): the last epoch's loss; Eq. 5 rounds: the share of
+    valid samples and of ``j = 0``; per-leg rounds: 1 if any leg was complete, and the
+    share of "from here" (``g_from = -1``) samples."""
 
     loss: jax.Array
     valid_fraction: jax.Array
