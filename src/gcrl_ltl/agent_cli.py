@@ -179,19 +179,38 @@ def configure_run(parser: argparse.ArgumentParser) -> Handler:
     parser.add_argument("--episodes", type=integer(1), default=1, help="(default: 1)")
     parser.add_argument("--timeout", type=integer(1),
                         help="env steps per episode (default: the agent's)")
-    parser.add_argument("--plot", metavar="PNG", help="draw the first episode's trajectory")
+    parser.add_argument("--plot", metavar="PNG",
+                        help="draw the episode's path (direction of travel, outcome); with "
+                             f"several episodes a grid of the first {_PLOT_MAX}")
+    parser.add_argument("--video", metavar="FILE",
+                        help="video of the first episode, .mp4 (needs the 'video' extra) or "
+                             ".gif: MuJoCo's renderer (headless: MUJOCO_GL=egl, the "
+                             "default here, or osmesa), the env's picture for LetterWorld")
+    parser.add_argument("--video-renderer", choices=("auto", "mujoco", "picture"),
+                        default="auto",
+                        help="auto: MuJoCo where the env has physics, else (or without "
+                             "OpenGL) the env's 2-D picture per frame (default: auto)")
     _common_run_args(parser)
 
     def handler(args: argparse.Namespace) -> int:
         if args.plot:
             _writable("--plot", args.plot)
+        if args.video:
+            _check_video(args.video)
         agent = _load_agent(args.agent)
         try:
-            result = agent.run(args.formula, episodes=args.episodes, seed=args.seed,
-                               timeout=args.timeout, **_run_kwargs(args))
+            if args.video:
+                from gcrl_ltl.recording import record
+
+                recording = record(agent, args.formula, episodes=args.episodes,
+                                   seed=args.seed, timeout=args.timeout, **_run_kwargs(args))
+                result = recording.result
+            else:
+                result = agent.run(args.formula, episodes=args.episodes, seed=args.seed,
+                                   timeout=args.timeout, **_run_kwargs(args))
         except planner_errors() as e:
             raise CommandError(str(e)) from e
-        words = {1: "satisfied", 0: "undecided", -1: "violated"}
+        words = _VERDICTS
         print(result.plans[0].describe())
         for i in range(min(len(result.verdicts), 20)):
             outcome = (f"success after {result.steps[i]} steps" if result.success[i]
@@ -202,9 +221,65 @@ def configure_run(parser: argparse.ArgumentParser) -> Handler:
               f"{result.mean_discounted_return:.3f} over {len(result.verdicts)} episode(s), "
               f"seed {args.seed}")
         if args.plot:
-            layout = {k: v[0] for k, v in result.layouts.items()}
-            agent.setup.draw(layout, result.positions[0], args.plot, args.formula)
-            print(f"picture: {args.plot}")
+            print(f"picture: {_plot(agent, result, args.plot, args.formula)}")
+        if args.video:
+            return _write_video(recording, args.video, args.video_renderer, agent)
         return 0
 
     return handler
+
+
+_PLOT_MAX = 16
+"""Episodes drawn by ``gcrl-ltl run --plot`` at most (the first ones)."""
+
+
+def _plot(agent, result, path: str, formula: str) -> str:
+    """``--plot``: one episode's picture, or a grid of the first `_PLOT_MAX` episodes,
+    each path drawn until its success."""
+    import envs_mjx
+    from gcrl_ltl import plotting
+
+    draw = plotting.drawer(envs_mjx.spec(agent.setup.name).draw)
+    panels = []
+    for i in range(min(len(result.positions), _PLOT_MAX)):
+        success, steps = bool(result.success[i]), int(result.steps[i])
+        end = steps + 1 if success else len(result.positions[i])
+        caption = (f"episode {i}: success after {steps} steps" if success
+                   else f"episode {i}: no success ({_VERDICTS[int(result.verdicts[i])]})")
+        layout = {k: v[i] for k, v in result.layouts.items()}
+        panels.append(plotting.Panel(layout, result.positions[i, :end], caption, success))
+    if len(panels) == 1:
+        return draw(panels[0].layout, panels[0].positions, path,
+                    f"{formula}\n{panels[0].caption}")
+    return plotting.plot_grid(draw, panels, path, f"{formula}   (paths until success)")
+
+
+_VERDICTS = {1: "satisfied", 0: "undecided", -1: "violated"}
+
+
+def _check_video(path: str) -> None:
+    """Refuses a bad ``--video`` file before anything runs (one line, exit 2)."""
+    from gcrl_ltl import video
+
+    _writable("--video", path)
+    try:
+        video.check_video_path(path)
+    except video.VideoError as e:
+        raise CommandError(str(e)) from None
+    video.prefer_headless_gl()  # before MuJoCo is imported
+
+
+def _write_video(recording, path: str, renderer: str, agent) -> int:
+    """``--video``: render the first recorded episode; a renderer failure exits 1."""
+    from gcrl_ltl import video
+
+    try:
+        info = video.render_episode(recording, path, 0, renderer=renderer,
+                                    agent_env=agent.env)
+    except video.VideoError as e:
+        raise CommandError(str(e)) from None
+    except video.RendererUnavailable as e:
+        print(f"gcrl-ltl run: {e}", file=sys.stderr)
+        return 1
+    print(f"video: {info.describe()}")
+    return 0

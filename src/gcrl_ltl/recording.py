@@ -1,0 +1,247 @@
+"""Recorded episodes of the LTL agent: the physics state at every step, and what the agent did.
+
+:func:`record` runs the agent exactly as :meth:`gcrl_ltl.agent.LTLAgent.run` does
+(same weights, same layouts, same PRNG streams, same execution) and keeps,
+besides the usual :class:`~gcrl_ltl.agent.RunResult`, every step's MuJoCo
+``qpos`` for envs simulated with MJX, so that :mod:`gcrl_ltl.video` renders the
+very rollout that was judged. The rollout code is not touched: the recording
+agent's ``act`` (one env step per decision) hands the new ``qpos`` to the host
+with an unordered ``io_callback``, tagged with the episode and step numbers it
+carries in ``state.info`` (the keys `EPISODE_KEY` and `STEP_KEY`, which the
+envs' ``step`` passes through like any wrapper's), and the episodes start from
+the resets ``run`` would draw (``initial_state``).
+
+:func:`track` says, for each step of one recorded episode, which step of its
+plan the agent was pursuing (the pointer rule of :mod:`gcrl_ltl.plan_arrays`
+replayed on the label trace; only when the plan was never replaced during the
+run), which states the formula's automaton was in, and the LTL3 verdict known
+so far (:mod:`planner` monitors).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from gcrl_ltl import plan_arrays
+from gcrl_ltl.agent import LTLAgent, RunResult
+from planner.planning.conjunctions import ConjunctionMonitor, monitor_for
+from planner.planning.search import Plan
+
+
+def physics_env(env: Any) -> Any | None:
+    """The MuJoCo-simulated env under ``env`` and its wrappers (the first with an
+    ``mj_model``, following ``.env``), or None for an env without physics."""
+    while env is not None:
+        if hasattr(env, "mj_model"):
+            return env
+        env = getattr(env, "env", None)
+    return None
+
+
+@dataclass(frozen=True)
+class Recording:
+    """Episodes of one formula, recorded for rendering.
+
+    Attributes:
+        result: the run, as :meth:`LTLAgent.run` returns it (``positions``
+            float ``[K, T + 1, 2]``).
+        qpos: float ``[K, T + 1, nq]`` the physics state ``qpos`` at every step,
+            None for an env without physics (LetterWorld).
+        dt: seconds per env step, None for an env without a clock.
+        env_name: the registered env (``envs_mjx.spec(env_name)``).
+        replanned: the run replanned (``RunResult.plans`` then holds each
+            episode's last plan only, so :func:`track` shows no plan step).
+    """
+
+    result: RunResult
+    qpos: np.ndarray | None
+    dt: float | None
+    env_name: str
+    replanned: bool
+
+
+def record(agent: LTLAgent, formula: str, episodes: int = 1, seed: int = 0,
+           **run_kwargs: Any) -> Recording:
+    """Runs ``episodes`` episodes of ``formula`` as :meth:`LTLAgent.run` does, recording
+    every step's ``qpos`` too (see the module docstring).
+
+    Args:
+        agent: the agent (not modified).
+        formula: LTL formula over the env's propositions.
+        episodes, seed, **run_kwargs: as for :meth:`LTLAgent.run_tasks` (the episodes run
+            as one batch).
+
+    Returns:
+        The :class:`Recording`.
+    """
+    sim = physics_env(agent.env)
+    setup = agent.setup
+    sink: dict[tuple[int, int], np.ndarray] = {}
+    state = None
+    if sim is not None:
+        keys = jax.random.split(jax.random.PRNGKey(seed), episodes)  # as run_tasks draws
+        state = jax.jit(jax.vmap(agent.env.reset))(keys)
+        state = state.replace(info={**state.info,
+                                    EPISODE_KEY: jnp.arange(episodes, dtype=jnp.int32),
+                                    STEP_KEY: jnp.zeros(episodes, jnp.int32)})
+        setup = dataclasses.replace(setup, act=_recording_act(setup.act, sink))
+    recorder = LTLAgent(setup, agent.params, agent.goal_vectors, agent.activation,
+                        agent.goal_value_spec)
+    rounds = _count_calls(recorder, "_table")  # one call per planning round
+    result = recorder.run_tasks([formula] * episodes, seed=seed, initial_state=state,
+                                **run_kwargs)
+    replanned = bool(run_kwargs.get("replan_every") or run_kwargs.get("replan_on_progress")
+                     or rounds[0] > 1)
+    qpos = None
+    if sim is not None:
+        steps = result.traces.shape[1]
+        qpos = np.zeros((episodes, steps, sim.mj_model.nq))
+        qpos[:, 0] = np.asarray(state.pipeline_state.qpos)
+        for (i, t), q in sink.items():
+            qpos[i, t] = q
+        if len(sink) != episodes * (steps - 1):
+            raise RuntimeError(f"recorded {len(sink)} of {episodes * (steps - 1)} steps")
+    dt = None if sim is None else float(sim.dt)
+    return Recording(result, qpos, dt, agent.setup.name, replanned)
+
+
+EPISODE_KEY, STEP_KEY = "recording_episode", "recording_step"
+"""``state.info`` keys of the recording agent: int32 episode number and steps taken."""
+
+
+def _recording_act(act: Any, sink: dict) -> Any:
+    """``act`` that also sends ``(episode, step, qpos)`` of every new state to ``sink``."""
+    from jax.experimental import io_callback
+
+    def store(episode, step, qpos) -> None:
+        sink[int(episode), int(step)] = np.asarray(qpos, np.float64)
+
+    def recording_act(state, decision):
+        new = act(state, decision)
+        step = state.info[STEP_KEY] + 1
+        io_callback(store, None, state.info[EPISODE_KEY], step, new.pipeline_state.qpos)
+        return new.replace(info={**new.info, STEP_KEY: step})
+
+    return recording_act
+
+
+def _count_calls(obj: Any, name: str) -> list[int]:
+    """Wraps ``obj.name`` to count its calls; returns the (live) one-element count."""
+    count, inner = [0], getattr(obj, name)
+
+    def counted(*args, **kwargs):
+        count[0] += 1
+        return inner(*args, **kwargs)
+
+    setattr(obj, name, counted)
+    return count
+
+
+# ------------------------------------------------------------------ what happened when
+@dataclass(frozen=True)
+class Track:
+    """Step-by-step account of one episode, for captions (``T + 1`` steps).
+
+    Attributes:
+        plan_step: int ``[T + 1]`` index of the plan step pursued at each step
+            (into ``plan_steps``), None when the run replanned.
+        plan_steps: the plan's steps as ``(part, description)``, part ``"prefix"``,
+            ``"cycle"`` or ``"hold"`` (the one step of a plan without a cycle), in the
+            order ``plan_step`` indexes.
+        states: the automaton's states after reading each step's label, as text
+            (``{0,2}``; one set per conjunct for a large conjunction).
+        verdict: int8 ``[T + 1]`` the LTL3 verdict known at each step
+            (1 satisfied, 0 undecided, -1 violated).
+        decided: the step at which the verdict became final, -1 if never.
+        settled: the step after which nothing changes the outcome: ``decided``, else the
+            step from which a successful episode stayed accepting to its end
+            (``RunResult.steps``), else -1.
+    """
+
+    plan_step: np.ndarray | None
+    plan_steps: tuple[tuple[str, str], ...]
+    states: tuple[str, ...]
+    verdict: np.ndarray
+    decided: int
+    settled: int
+
+
+def plan_pointers(plan: Plan, trace: np.ndarray) -> np.ndarray:
+    """The agent's plan pointer at every step, replayed from the labels.
+
+    At step t the agent reads the label of ``s_t``, advances the pointer if the
+    current step's target holds, then acts for the (new) step
+    (:func:`gcrl_ltl.plan_arrays.advance`); this returns the pointer after
+    that advance.
+
+    Args:
+        plan: the plan the episode followed (made over the trace's propositions).
+        trace: bool ``[T + 1, P]`` labels of ``s_0 … s_T``.
+
+    Returns:
+        int ``[T + 1]``.
+    """
+    arrays = plan_arrays.stack([plan])
+    letters = plan_arrays.letter_mask(jnp.asarray(trace, bool))
+
+    def body(ptr, letter):
+        ptr = plan_arrays.advance(arrays, ptr, letter[None])
+        return ptr, ptr[0]
+
+    _, ptrs = jax.lax.scan(body, jnp.zeros(1, jnp.int32), letters)
+    return np.asarray(ptrs)
+
+
+def _letters(trace: np.ndarray) -> list[int]:
+    weights = 1 << np.arange(trace.shape[-1], dtype=np.int64)
+    return [int(x) for x in (np.asarray(trace, bool) * weights).sum(-1)]
+
+
+def automaton_states(formula: str, props: tuple[str, ...], trace: np.ndarray) -> tuple[str, ...]:
+    """The states of the formula's automaton (its monitor's, ``planner.monitor_for``) after
+    reading each label of ``trace`` (bool ``[T + 1, P]``), as text: ``{0,2}``, or one set
+    per conjunct (``{1}·{0}``) for a conjunction judged conjunct by conjunct."""
+    monitor = monitor_for(formula, props)
+    parts = monitor.monitors if isinstance(monitor, ConjunctionMonitor) else [monitor]
+    runs = []
+    for m in parts:
+        states, run = frozenset([m.automaton.init]), []
+        for letter in _letters(trace):
+            states = m.automaton.successors(states, letter)
+            run.append("{" + ",".join(map(str, sorted(states))) + "}")
+        runs.append(run)
+    return tuple("·".join(step) for step in zip(*runs, strict=True))
+
+
+def track(recording: Recording, episode: int) -> Track:
+    """The :class:`Track` of one recorded episode (``episode < K``)."""
+    r = recording.result
+    trace = r.traces[episode]
+    formula, props = r.formulas[episode], r.props
+    j = monitor_for(formula, props).judge(trace)
+    decided = int(j.verdict_step) if int(j.verdict) != 0 else -1
+    steps = np.arange(len(trace))
+    verdict = np.where((decided >= 0) & (steps >= decided), int(j.verdict), 0).astype(np.int8)
+    plan = r.plans[episode]
+    laid, n_prefix = plan_arrays._steps(plan)  # the layout the pointer indexes
+    lines = tuple(("prefix" if k < n_prefix else "hold" if s.kind == "hold" else "cycle",
+                   s.describe(props)) for k, s in enumerate(laid))
+    pointers = None if recording.replanned else plan_pointers(plan, trace)
+    settled = decided if decided >= 0 else int(j.success_step) if bool(j.success) else -1
+    return Track(pointers, lines, automaton_states(formula, props, trace), verdict,
+                 decided, settled)
+
+
+def shown_steps(track: Track, total: int, tail: int) -> int:
+    """How many steps of an episode of ``total`` steps are worth showing: up to ``tail``
+    steps after its outcome was settled (``Track.settled``), else all."""
+    if track.settled < 0:
+        return total
+    return min(total, track.settled + 1 + tail)
+
