@@ -426,11 +426,17 @@ def _letters_preset() -> dict:
         "ppo.lr_schedule": "linear", "ppo.max_grad_norm": 0.5,
         "ppo.policy_hidden": (256, 128), "ppo.value_hidden": (128, 128),
         "ppo.q_hidden": (256, 128), "ppo.seed": 0,
-        "goal_value.hidden": (128, 128), "goal_value.lr": 1e-3, "goal_value.rounds": 8,
-        "goal_value.num_envs": 128, "goal_value.length": 75,
+        # 𝒱 (Eq. 5) as shipped: the letter-centred input, a linear head started from the
+        # critic, regressed per leg on the discounted returns that argmax-Q obtains.
+        "goal_value.input": "letters_centred", "goal_value.head": "linear",
+        "goal_value.init_from_critic": True, "goal_value.query": "leg",
+        "goal_value.target": "return", "goal_value.rule": "q_argmax",
+        "goal_value.gamma": 0.94, "goal_value.first_step": "goal_value",
+        "goal_value.hidden": (128, 128), "goal_value.lr": 3e-4, "goal_value.rounds": 40,
+        "goal_value.num_envs": 256, "goal_value.length": 75,
         "goal_value.samples_per_round": 16384, "goal_value.epochs": 4,
-        "goal_value.minibatch_size": 256, "goal_value.j0_fraction": 0.5,
-        "goal_value.seed": 1,
+        "goal_value.minibatch_size": 256, "goal_value.states_per_leg": 0,
+        "goal_value.j0_fraction": 0.5, "goal_value.seed": 1,
     }
 
 

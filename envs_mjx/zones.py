@@ -607,11 +607,18 @@ def _zones_preset(hidden: tuple[int, ...]) -> dict:
         "ppo.lr": 3e-4, "ppo.lr_schedule": "linear", "ppo.max_grad_norm": 0.5,
         "ppo.policy_hidden": hidden, "ppo.value_hidden": hidden, "ppo.q_hidden": hidden,
         "ppo.seed": 0,
-        "goal_value.hidden": (256, 256), "goal_value.lr": 1e-3, "goal_value.rounds": 8,
-        "goal_value.num_envs": 1024, "goal_value.length": 500,
-        "goal_value.samples_per_round": 65536, "goal_value.epochs": 4,
-        "goal_value.minibatch_size": 1024, "goal_value.j0_fraction": 0.5,
-        "goal_value.seed": 1,
+        # 𝒱 (Eq. 5) as shipped: zone-geometry input, sigmoid head, regressed per leg on
+        # the discounted returns that the policy's mode obtains; the first step is scored
+        # by the critic.
+        "goal_value.input": "zones_geometry", "goal_value.head": "sigmoid",
+        "goal_value.query": "leg", "goal_value.target": "return",
+        "goal_value.rule": "policy_mode", "goal_value.gamma": 0.998,
+        "goal_value.first_step": "critic",
+        "goal_value.hidden": (128, 128), "goal_value.lr": 1e-3, "goal_value.rounds": 96,
+        "goal_value.num_envs": 256, "goal_value.length": 1000,
+        "goal_value.samples_per_round": 32768, "goal_value.epochs": 4,
+        "goal_value.minibatch_size": 512, "goal_value.states_per_leg": 4,
+        "goal_value.j0_fraction": 0.5, "goal_value.seed": 1,
         "checkpoint_every": 20,
     }
 

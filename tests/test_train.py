@@ -79,6 +79,11 @@ def test_pipeline_end_to_end_on_letters(tmp_path):
     assert set(meta["evaluation"]) >= {"policy_mode", "q_argmax", "policy_sample", "goal_value"}
     assert ckpt.goal_vectors.shape == (12, 49)
     assert (tmp_path / "letters.train.npz").exists()
+    # the agent loads 𝒱 with the input and head it was trained with (the preset's)
+    from gcrl_ltl.values import GoalValueSpec
+    assert GoalValueSpec.from_dict(meta["goal_value_input"]) == C.get_preset(
+        "letters").goal_value.spec
+    assert meta["goal_value_input"]["input"] == "letters_centred"
 
 
 def test_a_diverging_run_stops_at_the_first_nan_and_keeps_the_last_good_state(tmp_path):

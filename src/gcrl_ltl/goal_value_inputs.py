@@ -74,6 +74,10 @@ def letters_centre_on(base_obs: jax.Array, g_from: jax.Array, num_letters: int,
         ``g_from = -1`` both views are the unrolled observation, weights ``(1, 0)``.
     """
     cells = grid * grid
+    if base_obs.size == 0:  # no queries (gathers over an empty batch do not lower)
+        batch = base_obs.shape[:-1]
+        return (jnp.zeros((*batch, 2, base_obs.shape[-1]), base_obs.dtype),
+                jnp.zeros((*batch, 2), jnp.float32))
     dist, roll = (jnp.asarray(t) for t in _letters_tables(grid))
     chans = base_obs.reshape(*base_obs.shape[:-1], num_letters + 1, cells)
     g = jnp.clip(g_from, 0, num_letters - 1)

@@ -34,27 +34,12 @@ from gcrl_ltl.goals import GoalEnv
 from gcrl_ltl.nn import apply as nn_apply
 from gcrl_ltl.values import value_all_goals
 
-REFIT: dict[str, dict[str, Any]] = {
-    "letters": {"input": "letters_centred", "head": "linear", "init_from_critic": True,
-                "query": "leg", "target": "return", "rule": "q_argmax", "gamma": 0.94,
-                "first_step": "goal_value", "hidden": (128, 128), "lr": 3e-4, "rounds": 40,
-                "num_envs": 256, "length": 75, "samples_per_round": 16384, "epochs": 4,
-                "minibatch_size": 256, "states_per_leg": 0, "seed": 1},
-    "zones": {"input": "zones_geometry", "head": "sigmoid", "query": "leg",
-              "target": "return", "rule": "policy_mode", "gamma": 0.998,
-              "first_step": "critic", "hidden": (128, 128), "lr": 1e-3, "rounds": 96,
-              "num_envs": 256, "length": 1000, "samples_per_round": 32768, "epochs": 4,
-              "minibatch_size": 512, "states_per_leg": 4, "seed": 1},
-}
-"""The 𝒱 settings of the shipped checkpoints, on top of each preset's ``goal_value``
-section (dotted ``goal_value.<key>`` overrides for the presets)."""
-
 
 def goal_value_config(env_name: str, overrides: Sequence[str] = ()) -> GoalValueConfig:
-    """The preset's ``goal_value`` section, :data:`REFIT`'s settings, then ``key=value``
-    overrides of its fields."""
+    """The preset's ``goal_value`` section (the shipped 𝒱's settings live in the env's
+    presets, so ``gcrl-ltl train`` fits the same 𝒱), then ``key=value`` overrides of its
+    fields."""
     cfg = C.get_preset(env_name)
-    cfg = C.replace(cfg, **{f"goal_value.{k}": v for k, v in REFIT.get(env_name, {}).items()})
     cfg = C.apply_overrides(cfg, [f"goal_value.{o}" for o in overrides])
     return cfg.goal_value
 

@@ -14,6 +14,7 @@ result as an uninterrupted run.
 
 from __future__ import annotations
 
+import dataclasses
 import platform
 import subprocess
 import sys
@@ -425,7 +426,11 @@ def train_goal_conditioned(
                                    progress_fn=progress_fn)
         if log["updates"] < cfg.ppo.num_updates:
             return ck.paths(state_path)[0]
-        env_resample = build_env(cfg.env, on_reach="resample")
+        # 𝒱 data at the temperature the agent acts with (the spec's agent settings), since
+        # 𝒱 predicts the agent's returns, not the training policy's.
+        acting = envs_mjx.spec(env_name).agent.primitive_temperature
+        env_resample = build_env(dataclasses.replace(cfg.env, primitive_temperature=acting)
+                                 if cfg.env.primitives else cfg.env, on_reach="resample")
         gv_params, gv_log = run_goal_value(env_resample, trainer, ts.params, cfg, progress)
         params = {"policy": ts.params["policy"], "value": ts.params["value"],
                   "q": ts.params["q"], "goal_value": gv_params}
@@ -434,6 +439,9 @@ def train_goal_conditioned(
                   "goal_value_losses": gv_log["losses"]}
         how = ("goal-conditioned PPO with a Q head (Alg. 1), then regression of the "
                "goal-value function on goal-chasing trajectories (Eq. 5)")
+    if cfg.algorithm == "gcsl":  # Alg. 2 regresses the paper's 𝒱 (concatenated input)
+        cfg = C.replace(cfg, **{"goal_value.input": "concat", "goal_value.head": "sigmoid",
+                                "goal_value.first_step": "critic"})
     evaluation = evaluate_goal_reaching(env, trainer.nets, params, cfg)
     evaluation["goal_value"] = goal_value_sanity(env_resample, trainer.nets, params, cfg)
     device = jax.devices()[0]
@@ -449,6 +457,7 @@ def train_goal_conditioned(
         "networks": {k: [int(layer["w"].shape[0]) for layer in v] + [int(v[-1]["w"].shape[1])]
                      for k, v in params.items()},
         "config": C.to_dict(cfg),
+        "goal_value_input": cfg.goal_value.spec.to_dict(),
         "training": {
             "command": " ".join(["gcrl-ltl train", env_name,
                                  *([f"--preset {preset}"] if preset else []),
