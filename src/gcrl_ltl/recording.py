@@ -91,11 +91,15 @@ def record(agent: LTLAgent, formula: str, episodes: int = 1, seed: int = 0,
                                     EPISODE_KEY: jnp.arange(episodes, dtype=jnp.int32),
                                     STEP_KEY: jnp.zeros(episodes, jnp.int32)})
         setup = dataclasses.replace(setup, act=_recording_act(setup.act, sink))
-    recorder = LTLAgent(setup, agent.params, agent.goal_vectors, agent.activation,
-                        agent.goal_value_spec)
-    rounds = _count_calls(recorder, "_table")  # one call per planning round
-    result = recorder.run_tasks([formula] * episodes, seed=seed, initial_state=state,
-                                **run_kwargs)
+    # A new agent when act changes (its jitted rollouts differ); else the agent itself.
+    recorder = agent if sim is None else LTLAgent(setup, agent.params, agent.goal_vectors,
+                                                  agent.activation, agent.goal_value_spec)
+    rounds, restore = _count_calls(recorder, "_table")  # one call per planning round
+    try:
+        result = recorder.run_tasks([formula] * episodes, seed=seed, initial_state=state,
+                                    **run_kwargs)
+    finally:
+        restore()
     replanned = bool(run_kwargs.get("replan_every") or run_kwargs.get("replan_on_progress")
                      or rounds[0] > 1)
     qpos = None
@@ -131,8 +135,9 @@ def _recording_act(act: Any, sink: dict) -> Any:
     return recording_act
 
 
-def _count_calls(obj: Any, name: str) -> list[int]:
-    """Wraps ``obj.name`` to count its calls; returns the (live) one-element count."""
+def _count_calls(obj: Any, name: str) -> tuple[list[int], Any]:
+    """Wraps the attribute ``obj.name`` to count its calls; returns the (live) one-element
+    count and a function that puts the attribute back."""
     count, inner = [0], getattr(obj, name)
 
     def counted(*args, **kwargs):
@@ -140,7 +145,7 @@ def _count_calls(obj: Any, name: str) -> list[int]:
         return inner(*args, **kwargs)
 
     setattr(obj, name, counted)
-    return count
+    return count, lambda: setattr(obj, name, inner)
 
 
 # ------------------------------------------------------------------ what happened when
