@@ -217,9 +217,40 @@ class Metrics(NamedTuple):
     value_mean: jax.Array
 
 
-class _SGDCarry(NamedTuple):
+class SGDCarry(NamedTuple):
+    """Carry of the Adam steps: parameters and optimiser state."""
+
     params: dict[str, Any]
     opt_state: adam.AdamState
+
+
+class Phases(NamedTuple):
+    """The update's phases as pure (un-jitted) functions; ``update`` is their composition.
+
+    For profiling (``scripts/profile_train.py`` jits and times each) and tests.
+
+    Attributes:
+        rollout: ``TrainState -> (RolloutCarry, Transition[T, B], EpisodeSummary)``.
+        advantages: ``(params, Transition) -> Advantages`` (critic on the batch + GAE).
+        q_targets: ``(params, Transition, next_values[T, B]) -> [T, B]`` or ``[T, B, A]``.
+        batch: ``(Transition, Advantages, q_target) -> Batch[N]`` (env-major flattening).
+        epoch: ``(SGDCarry, key, Batch) -> (SGDCarry, LossInfo[minibatches])``: one pass.
+    """
+
+    rollout: Any
+    advantages: Any
+    q_targets: Any
+    batch: Any
+    epoch: Any
+
+
+class Advantages(NamedTuple):
+    """Critic values and GAE of a rollout, ``[T, B]`` each."""
+
+    values: jax.Array
+    next_values: jax.Array
+    advantage: jax.Array
+    target: jax.Array
 
 
 class Trainer(NamedTuple):
@@ -229,6 +260,7 @@ class Trainer(NamedTuple):
     update: Any
     nets: ActorCritic
     cfg: PPOConfig
+    phases: Phases | None = None
 
 
 def lr_schedule(cfg: PPOConfig):
@@ -313,53 +345,68 @@ def make_trainer(env: Any, cfg: PPOConfig, discrete: bool | None = None) -> Trai
                           shard(episode_stats_init(cfg.num_envs)), k_run,
                           jnp.zeros((), jnp.int32))
 
-    def sgd_step(c: _SGDCarry, minibatch: Batch) -> tuple[_SGDCarry, LossInfo]:
+    def sgd_step(c: SGDCarry, minibatch: Batch) -> tuple[SGDCarry, LossInfo]:
         grads, info = jax.grad(ppo_loss, has_aux=True)(c.params, minibatch, nets, cfg)
         clipped = {k: adam.clip_by_global_norm(g, cfg.max_grad_norm) for k, g in grads.items()}
         grads = {k: g for k, (g, _) in clipped.items()}
         norm = adam.global_norm([nrm for _, nrm in clipped.values()])
         params, opt_state = adam.adam_update(
             grads, c.opt_state, c.params, schedule(c.opt_state.count), eps=cfg.adam_eps)
-        return _SGDCarry(params, opt_state), info._replace(grad_norm=norm)
+        return SGDCarry(params, opt_state), info._replace(grad_norm=norm)
 
-    def epoch(c: _SGDCarry, key: jax.Array, batch: Batch) -> tuple[_SGDCarry, LossInfo]:
+    def epoch(c: SGDCarry, key: jax.Array, batch: Batch) -> tuple[SGDCarry, LossInfo]:
         perm = jax.random.permutation(key, n)[: cfg.minibatches * mb]
         shuffled = jax.tree.map(lambda x: x[perm].reshape(cfg.minibatches, mb, *x.shape[1:]),
                                 batch)
         return jax.lax.scan(sgd_step, c, shard(shuffled, axis=1))
 
-    def update(ts: TrainState) -> tuple[TrainState, Metrics]:
-        rng, k_roll, k_sgd = jax.random.split(ts.rng, 3)
-        policy_fn = lambda key, obs: act(nets, ts.params, key, obs)  # noqa: E731
+    def collect(ts: TrainState, key: jax.Array) -> tuple[RolloutCarry, Any, EpisodeSummary]:
+        policy_fn = lambda k, obs: act(nets, ts.params, k, obs)  # noqa: E731
         extras_fn = (lambda s: q_targets_all_actions(v_step, nets, ts.params, s, cfg.gamma,
                                                      cfg.q_bootstrap)) if branch_q else None
-        carry, tr, summary = rollout(v_step, policy_fn,
-                                     RolloutCarry(ts.env_state, ts.episode, k_roll),
-                                     cfg.rollout_len, extras_fn)
-        values = critic(nets, ts.params, tr.obs)
-        next_values = critic(nets, ts.params, tr.final_obs)
+        return rollout(v_step, policy_fn, RolloutCarry(ts.env_state, ts.episode, key),
+                       cfg.rollout_len, extras_fn)
+
+    def advantages(params: dict[str, Any], tr: Any) -> Advantages:
+        values = critic(nets, params, tr.obs)
+        next_values = critic(nets, params, tr.final_obs)
         adv, targets = compute_gae(tr.reward, values, next_values, tr.termination,
                                    tr.truncation, cfg.gamma, cfg.gae_lambda)
+        return Advantages(values, next_values, adv, targets)
+
+    def q_head_targets(params: dict[str, Any], tr: Any, next_values: jax.Array) -> jax.Array:
         if branch_q:
-            q_tgt = tr.extras
-        elif nets.discrete:
+            return tr.extras
+        if nets.discrete:
             boot = (next_values if cfg.q_bootstrap == "critic"
-                    else bootstrap_value(nets, ts.params, tr.final_obs, cfg.q_bootstrap))
-            q_tgt = q_targets(tr.reward, boot, tr.termination, cfg.gamma)
-        else:
-            q_tgt = jnp.zeros_like(tr.reward)
+                    else bootstrap_value(nets, params, tr.final_obs, cfg.q_bootstrap))
+            return q_targets(tr.reward, boot, tr.termination, cfg.gamma)
+        return jnp.zeros_like(tr.reward)
+
+    def make_batch(tr: Any, a: Advantages, q_tgt: jax.Array) -> Batch:
         # env-major flattening keeps each device's envs contiguous
-        batch = shard(jax.tree.map(lambda x: x.swapaxes(0, 1).reshape(n, *x.shape[2:]),
-                                   Batch(tr.obs, tr.action, tr.log_prob, adv, targets, q_tgt)))
+        return shard(jax.tree.map(lambda x: x.swapaxes(0, 1).reshape(n, *x.shape[2:]),
+                                  Batch(tr.obs, tr.action, tr.log_prob, a.advantage, a.target,
+                                        q_tgt)))
+
+    def update(ts: TrainState) -> tuple[TrainState, Metrics]:
+        rng, k_roll, k_sgd = jax.random.split(ts.rng, 3)
+        carry, tr, summary = collect(ts, k_roll)
+        a = advantages(ts.params, tr)
+        batch = make_batch(tr, a, q_head_targets(ts.params, tr, a.next_values))
         sgd, infos = jax.lax.scan(lambda c, k: epoch(c, k, batch),
-                                  _SGDCarry(ts.params, ts.opt_state),
+                                  SGDCarry(ts.params, ts.opt_state),
                                   jax.random.split(k_sgd, cfg.epochs))
         ret, success, steps = _summary_metrics(summary)
         metrics = Metrics(summary.episodes, ret, success, steps,
                           jax.tree.map(jnp.mean, infos), schedule(ts.opt_state.count),
-                          jnp.mean(values))
+                          jnp.mean(a.values))
         new_ts = TrainState(sgd.params, sgd.opt_state, shard(carry.env_state),
                             shard(carry.episode), rng, ts.update + 1)
         return new_ts, metrics
 
-    return Trainer(init=jax.jit(init), update=jax.jit(update), nets=nets, cfg=cfg)
+    phases = Phases(rollout=lambda ts: collect(ts, jax.random.split(ts.rng, 3)[1]),
+                    advantages=advantages, q_targets=q_head_targets, batch=make_batch,
+                    epoch=epoch)
+    return Trainer(init=jax.jit(init), update=jax.jit(update), nets=nets, cfg=cfg,
+                   phases=phases)
