@@ -38,6 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 from brax.envs.base import Env, State
 
+from envs_mjx import layout_splits
 from envs_mjx.spec import AgentSettings, EnvSpec, TaskFamily, frozen
 
 # Moves in (row, col): UP, DOWN, LEFT, RIGHT (LTL2Action's order).
@@ -74,7 +75,10 @@ class LetterWorldConfig:
     """Number of clean occupancy patterns drawn once (per process) and reused
     under random grid symmetries; only used when `clean_paths`."""
     pool_seed: int = 0
-    """Seed of the NumPy generator that draws the pattern pool."""
+    """Seed of the NumPy generators that draw the pattern pools."""
+    layout_split: str = "train"
+    """Which disjoint pool of patterns to draw from (`envs_mjx.layout_splits`): training
+    uses "train", evaluation "test" (the agent's default), σ sweeps "validation"."""
 
     def __post_init__(self):
         cells = self.grid_size**2
@@ -85,6 +89,7 @@ class LetterWorldConfig:
                 f"{self.num_letters} letters x {self.copies} copies do not fit in "
                 f"{cells} cells with one left empty"
             )
+        layout_splits.check_split(self.layout_split)
         if self.clean_paths and not self.wrap:
             raise ValueError(
                 "clean_paths needs wrap=True: on a bounded grid only about 1 in 10^4 "
@@ -151,7 +156,8 @@ class LetterWorld(Env):
         self._letter_of_slot = np.arange(self._num_occupied, dtype=np.int32) // self.config.copies
         if self.config.clean_paths:
             occupied = _clean_pattern_pool(
-                n, self._num_occupied, self.config.pool_size, self.config.pool_seed
+                n, self._num_occupied, self.config.pool_size, self.config.pool_seed,
+                self.config.layout_split, self.config.wrap,
             )
             order = np.argsort(~occupied, axis=1, kind="stable").astype(np.int32)
             self._pool_occupied = order[:, : self._num_occupied]
@@ -365,15 +371,23 @@ def _has_clean_paths(occupied: np.ndarray, n: int) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=8)
-def _clean_pattern_pool(n: int, num_occupied: int, size: int, seed: int) -> np.ndarray:
-    """Draws `size` uniform clean occupancy patterns by rejection sampling.
+def _clean_pattern_masks(n: int, num_occupied: int, size: int, seed: int, split: str,
+                         wrap: bool) -> np.ndarray:
+    """Draws `size` uniform clean occupancy patterns of `split` by rejection sampling.
+
+    Each split has its own random stream (`layout_splits.split_rng`); a pattern that a
+    grid symmetry (the variations applied at reset) maps onto a pattern of an earlier
+    split is rejected, so the splits' layouts are disjoint.
 
     Returns:
-      bool[size, n·n], True where a letter is.
+      uint64[size]: bit `c` set where cell `c` holds a letter.
     """
     if n * n > 63:
         raise ValueError("clean_paths supports grids of at most 63 cells")
-    rng = np.random.default_rng(seed)
+    rng = layout_splits.split_rng(seed, split)
+    seen = [_clean_pattern_masks(n, num_occupied, size, seed, s, wrap)
+            for s in layout_splits.earlier_splits(split)]
+    symmetries = _grid_symmetries(n, wrap) if seen else None
     bits = np.uint64(1) << np.arange(n * n, dtype=np.uint64)
     found, proposals = [], 0
     while sum(len(f) for f in found) < size:
@@ -381,9 +395,20 @@ def _clean_pattern_pool(n: int, num_occupied: int, size: int, seed: int) -> np.n
             raise ValueError(f"too few layouts with clean paths among {proposals} proposals")
         cells = np.argpartition(rng.random((_POOL_BATCH, n * n)), num_occupied, axis=1)
         masks = np.bitwise_or.reduce(bits[cells[:, :num_occupied]], axis=1)
-        found.append(masks[_has_clean_paths(masks, n)])
+        masks = masks[_has_clean_paths(masks, n)]
+        if seen:
+            masks = layout_splits.drop_seen_patterns(masks[:size], np.concatenate(seen),
+                                                     symmetries)
+        found.append(masks)
         proposals += _POOL_BATCH
-    masks = np.concatenate(found)[:size]
+    return np.concatenate(found)[:size]
+
+
+def _clean_pattern_pool(n: int, num_occupied: int, size: int, seed: int,
+                        split: str = "train", wrap: bool = True) -> np.ndarray:
+    """`_clean_pattern_masks` as bool[size, n·n], True where a letter is."""
+    masks = _clean_pattern_masks(n, num_occupied, size, seed, split, wrap)
+    bits = np.uint64(1) << np.arange(n * n, dtype=np.uint64)
     return (masks[:, None] & bits[None, :]) != 0
 
 
@@ -450,6 +475,7 @@ def _position(state: State) -> jax.Array:
 
 SPEC = EnvSpec(
     name="letters",
+    layout_splits=True,
     description="LetterWorld: 7x7 torus, 12 letters at 2 cells each, 4 moves (plain JAX)",
     # The paper's σ is 0.92. The shipped agent's Q is regressed to `r + γ max_a' Q`, so
     # Q(s, g, a) ≈ γ^k with k the steps left after `a`: 1 for a move onto `g`, 0.94 for a

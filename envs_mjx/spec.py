@@ -124,6 +124,10 @@ class EnvSpec:
       draw: `"module:function"` of the picture of one episode,
         `(layout, positions[T, 2], path, title) -> path` (imported only to draw).
       skills: the primitive skills, if the agent acts through them.
+      layout_splits: the env's config has a `layout_split` field
+        (`envs_mjx.layout_splits`): training draws "train" layouts and the agent
+        is evaluated on held-out "test" layouts unless told otherwise. False for
+        envs with one fixed layout (Ant-16rooms).
     """
 
     name: str
@@ -136,6 +140,7 @@ class EnvSpec:
     layout: Callable[[Any], Mapping[str, Any]]
     draw: str
     skills: SkillSpec | None = None
+    layout_splits: bool = False
 
     @property
     def default_preset(self) -> str:

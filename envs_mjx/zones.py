@@ -97,6 +97,7 @@ import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
 
+from envs_mjx import layout_splits
 from envs_mjx.spec import AgentSettings, EnvSpec, SkillSpec, TaskFamily, frozen
 
 NUM_ZONES = 8
@@ -187,7 +188,10 @@ class ZoneEnvConfig:
     """Layouts drawn once per process by Safety Gym's procedure (`layout_pool`);
     a reset picks one and varies it (`sample_layout`)."""
     layout_pool_seed: int = 0
-    """Seed of the NumPy generator that draws the pool."""
+    """Seed of the NumPy generators that draw the pools."""
+    layout_split: str = "train"
+    """Which pool (`envs_mjx.layout_splits`: its own random stream): training uses
+    "train", evaluation "test" (the agent's default), σ sweeps "validation"."""
     layout_jitter: float = 0.1
     """Per-axis jitter applied to every point of a picked layout (kept only if
     the layout still obeys the rules)."""
@@ -197,6 +201,7 @@ class ZoneEnvConfig:
             raise ValueError(f"integrator must be implicitfast or euler: {self.integrator!r}")
         if self.n_substeps < 1 or self.lidar_bins < 3 or self.layout_pool_size < 1:
             raise ValueError("n_substeps >= 1, lidar_bins >= 3 and layout_pool_size >= 1 required")
+        layout_splits.check_split(self.layout_split)
 
 
 def default_config() -> ZoneEnvConfig:
@@ -277,7 +282,8 @@ class ZoneEnv(Env):
         self._magnetic = np.asarray(self.mj_model.opt.magnetic, np.float32)
         c = self.config
         self._pool = jnp.asarray(layout_pool(c.layout_pool_size, c.layout_pool_seed, c.zone_extent,
-                                             c.robot_extent, c.zone_spacing, c.robot_clearance)
+                                             c.robot_extent, c.zone_spacing, c.robot_clearance,
+                                             c.layout_split)
                                  if c.zones else np.zeros((1, NUM_ZONES + 1, 2), np.float32))
 
     def mjcf(self) -> str:
@@ -503,7 +509,8 @@ class ZoneEnv(Env):
 
 @functools.lru_cache(maxsize=4)
 def layout_pool(size: int, seed: int, zone_extent: float, robot_extent: float,
-                zone_spacing: float, robot_clearance: float) -> np.ndarray:
+                zone_spacing: float, robot_clearance: float,
+                split: str = "train") -> np.ndarray:
     """Layouts drawn by Safety Gym's placement procedure (NumPy, vectorised).
 
     As in Safety Gym's `Engine.sample_layout`: the robot first, uniform within
@@ -512,10 +519,13 @@ def layout_pool(size: int, seed: int, zone_extent: float, robot_extent: float,
     and `robot_clearance` from the robot; a layout in which some zone found no
     place is drawn again from scratch.
 
+    Each `split` (`envs_mjx.layout_splits`) has its own random stream, so training
+    and test layouts are disjoint (continuous draws from independent streams).
+
     Returns:
       float32[size, 9, 2]: row 0 the robot start, rows 1-8 the zone centres.
     """
-    rng = np.random.default_rng(seed)
+    rng = layout_splits.split_rng(seed, split)
     chunks, total, batch = [], 0, 2048
     rows = np.arange(batch)
 
@@ -633,6 +643,7 @@ def _position(state: State) -> jax.Array:
 
 SPEC = EnvSpec(
     name="zones",
+    layout_splits=True,
     description="ZoneEnv: Safety Gym's Point robot among 8 coloured zones (MuJoCo-MJX)",
     # The paper's σ is 0.85. With the shipped agent's critic, σ = 0.85 fires the danger
     # rule ~80 steps from a zone to avoid and the robot often times out detouring;

@@ -103,10 +103,14 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
         gamma: discount of the reported return (the checkpoint's training γ).
         timeout: default episode length (the checkpoint's).
         primitives: primitive-skill checkpoint (name or path) the agent acts through.
-        **overrides: env config fields to change (e.g. ``layout_pool_seed``).
+        **overrides: env config fields to change (e.g. ``layout_pool_seed``). Envs
+            with layout splits (``spec.layout_splits``) are evaluated on held-out
+            layouts, ``layout_split="test"``, unless this names another split.
     """
     spec = envs_mjx.spec(name)
     settings = spec.agent
+    if spec.layout_splits:
+        overrides = {"layout_split": "test", **overrides}
     base = envs_mjx.make(name, **{**(env_config or {}), **overrides})
     if primitives:
         from gcrl_ltl.primitives import PrimitiveActionEnv
