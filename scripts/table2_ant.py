@@ -20,10 +20,10 @@ import argparse
 import time
 
 import jax
-import numpy as np
 
 from gcrl_ltl.agent import LTLAgent
 from gcrl_ltl.suites import family_success, suites
+from gcrl_ltl.tables import mean_sd
 from gcrl_ltl.tasks import FAMILIES, sample_tasks
 
 PAPER = {  # Table 2: Ours, Ablation (means over 3 seeds)
@@ -40,12 +40,6 @@ def success_rate(agent: LTLAgent, family: str, episodes: int, seed: int,
     formulas = sample_tasks(family, episodes, agent.props, seed)
     result = agent.run_tasks(formulas, seed=seed, timeout=fam.timeout, random_path=random_path)
     return float(family_success(fam, result)[0].mean())
-
-
-def mean_sd(values: list[float]) -> str:
-    """``mean (sd)`` over seeds, as the paper prints; no sd for one seed."""
-    v = np.asarray(values)
-    return f"{v.mean():.3f} ({v.std(ddof=1):.3f})" if len(v) > 1 else f"{v.mean():.3f}"
 
 
 def main() -> None:
