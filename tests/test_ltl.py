@@ -109,11 +109,13 @@ def test_syntax_errors_name_the_column(text: str, column: int, message: str) -> 
     assert isinstance(info.value, ValueError)
 
 
-def test_deep_nesting_is_a_syntax_error_not_a_crash() -> None:
-    assert parse("(" * 150 + "a" + ")" * 150) == a
-    with pytest.raises(LTLSyntaxError, match="nested"):
-        parse("(" * 1000 + "a" + ")" * 1000)
-    assert isinstance(parse("!" * 5000 + "a"), Not)  # prefix operators are read by a loop
+def test_deep_nesting_is_read_by_a_loop_up_to_the_named_limit() -> None:
+    from planner.formulas.parser import MAX_DEPTH
+
+    assert parse("(" * 5000 + "a" + ")" * 5000) == a  # parentheses add no depth
+    assert isinstance(parse("!" * (MAX_DEPTH - 1) + "a"), Not)
+    with pytest.raises(LTLSyntaxError, match=f"nested more than {MAX_DEPTH} levels.*MAX_DEPTH"):
+        parse("!" * MAX_DEPTH + "a")
 
 
 @settings(max_examples=300, deadline=None)

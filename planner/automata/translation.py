@@ -29,6 +29,7 @@ from planner.automata.vwaa import VWAA, build_vwaa
 from planner.errors import PropositionError
 from planner.formulas import And, Formula, Or, atomic_propositions, negate, parse, simplify
 from planner.formulas.ast import Binary, Prop, Unary
+from planner.formulas.deep import call_deep
 from planner.formulas.implication import is_boolean
 from planner.formulas.simplifier import mk_and, mk_or, operands
 
@@ -61,6 +62,10 @@ def translate(formula: str | Formula, props: Sequence[str] | None = None) -> Buc
     if missing:
         raise PropositionError(
             f"propositions of the formula missing from props: {', '.join(missing)}")
+    return call_deep(f._depth, _translate_formula, f, props)
+
+
+def _translate_formula(f: Formula, props: tuple[str, ...]) -> Buchi:
     shape, names = _shape(f)
     return _rename(_translate(shape, tuple(_PLACEHOLDER.format(i) for i in range(len(names)))),
                    names, props)
@@ -148,6 +153,10 @@ def stages(formula: str | Formula, props: Sequence[str] | None = None) -> Stages
     (no cache, no renaming of propositions)."""
     f = parse(formula) if isinstance(formula, str) else formula
     props = tuple(atomic_propositions(f) if props is None else props)
+    return call_deep(f._depth, _stages, f, props)
+
+
+def _stages(f: Formula, props: tuple[str, ...]) -> Stages:
     simplified = simplify(f)
     pruned = _drop_trivial_parts(simplified, props)
     vwaa = build_vwaa(pruned, props)

@@ -1,9 +1,13 @@
 """Immutable LTL formula trees, printing in Spot's syntax, NNF and negation.
 
 Every node is a frozen (hashable, comparable) dataclass. Binary operators are
-binary nodes; ``a & b & c`` is ``And(And(a, b), c)``. The sugar of Spot's
-syntax (``F G W M -> <-> xor``) is kept as written so that printing a parsed
-formula gives back what the user wrote, up to spacing and parentheses;
+binary nodes; ``a & b & c`` is ``And(And(a, b), c)``. Each node knows its depth
+(``f._depth``, 1 for a leaf) and compares with ``==`` by a loop, so formulas
+hundreds of levels deep hash and compare without recursion; the recursive
+functions below run deep ones on a stack that fits them
+(:mod:`planner.formulas.deep`). The sugar of Spot's syntax (``F G W M -> <-> xor``)
+is kept as written so that printing a parsed formula gives back what the user
+wrote, up to spacing and parentheses;
 :func:`nnf` removes ``-> <-> xor`` and pushes negations to the propositions.
 """
 
@@ -13,11 +17,16 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import ClassVar
+
+from planner.formulas.deep import deep
 
 
 @dataclass(frozen=True, slots=True)
 class Formula:
     """Base class of all formula nodes."""
+
+    _depth: ClassVar[int] = 1  # leaves; Unary and Binary nodes store their own
 
     def __str__(self) -> str:
         return to_string(self)
@@ -76,9 +85,14 @@ class Unary(Formula):
 
     arg: Formula
     _hash: int = field(init=False, repr=False, compare=False)
+    _depth: int = field(init=False, repr=False, compare=False)  # type: ignore[misc]
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_hash", hash((type(self), self.arg)))
+        object.__setattr__(self, "_depth", self.arg._depth + 1)
+
+    def __eq__(self, other: object) -> bool:
+        return _equal(self, other)
 
     def __hash__(self) -> int:
         return self._hash
@@ -94,15 +108,42 @@ class Binary(Formula):
     left: Formula
     right: Formula
     _hash: int = field(init=False, repr=False, compare=False)
+    _depth: int = field(init=False, repr=False, compare=False)  # type: ignore[misc]
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_hash", hash((type(self), self.left, self.right)))
+        object.__setattr__(self, "_depth", max(self.left._depth, self.right._depth) + 1)
+
+    def __eq__(self, other: object) -> bool:
+        return _equal(self, other)
 
     def __hash__(self) -> int:
         return self._hash
 
     def __reduce__(self) -> tuple[type, tuple[Formula, Formula]]:
         return (type(self), (self.left, self.right))
+
+
+def _equal(f: Formula, g: object) -> bool:
+    """Structural equality of two formulas, by a loop over pairs of subformulas
+    (hashes and depths are compared first, so unequal trees differ fast)."""
+    if not isinstance(g, Formula):
+        return NotImplemented  # type: ignore[return-value]
+    pairs = [(f, g)]
+    while pairs:
+        x, y = pairs.pop()
+        if x is y:
+            continue
+        if type(x) is not type(y) or hash(x) != hash(y) or x._depth != y._depth:
+            return False
+        if isinstance(x, Unary):
+            pairs.append((x.arg, y.arg))  # type: ignore[attr-defined]
+        elif isinstance(x, Binary):
+            pairs.append((x.right, y.right))  # type: ignore[attr-defined]
+            pairs.append((x.left, y.left))  # type: ignore[attr-defined]
+        elif x != y:  # leaves: Prop, TrueF, FalseF
+            return False
+    return True
 
 
 class Not(Unary):
@@ -212,13 +253,14 @@ def _name(name: str) -> str:
 
 
 def _child(parent: Binary, child: Formula, left: bool) -> str:
-    text = to_string(child)
+    text = _to_string(child)
     if not isinstance(child, Binary):
         return text
     chained = type(child) is type(parent) and left and isinstance(parent, LEFT_CHAINS)
     return text if chained else f"({text})"
 
 
+@deep
 def to_string(f: Formula) -> str:
     """Print ``f`` in Spot's syntax; :func:`planner.formulas.parse` reads it back to ``f``.
 
@@ -228,6 +270,10 @@ def to_string(f: Formula) -> str:
     Returns:
         The text, e.g. ``"GF(y & XFw) & G!r"``.
     """
+    return _to_string(f)
+
+
+def _to_string(f: Formula) -> str:
     if isinstance(f, Prop):
         return _name(f.name)
     if isinstance(f, TrueF):
@@ -235,7 +281,7 @@ def to_string(f: Formula) -> str:
     if isinstance(f, FalseF):
         return "false"
     if isinstance(f, Unary):
-        arg = to_string(f.arg)
+        arg = _to_string(f.arg)
         if isinstance(f.arg, Binary):
             arg = f"({arg})"
         return UNARY_SYMBOL[type(f)] + arg
@@ -260,15 +306,20 @@ def atomic_propositions(f: Formula) -> tuple[str, ...]:
     return tuple(sorted(names))
 
 
+@deep
 def substitute(f: Formula, mapping: Mapping[str, Formula]) -> Formula:
     """``f`` with each proposition named in ``mapping`` replaced by its formula
     (all at once: a replacement is not substituted again)."""
+    return _substitute(f, mapping)
+
+
+def _substitute(f: Formula, mapping: Mapping[str, Formula]) -> Formula:
     if isinstance(f, Prop):
         return mapping.get(f.name, f)
     if isinstance(f, Unary):
-        return type(f)(substitute(f.arg, mapping))
+        return type(f)(_substitute(f.arg, mapping))
     if isinstance(f, Binary):
-        return type(f)(substitute(f.left, mapping), substitute(f.right, mapping))
+        return type(f)(_substitute(f.left, mapping), _substitute(f.right, mapping))
     return f
 
 
@@ -309,6 +360,7 @@ def _nnf(f: Formula, negated: bool) -> Formula:
     raise TypeError(f"not a formula: {f!r}")
 
 
+@deep
 def nnf(f: Formula) -> Formula:
     """Negation normal form of ``f``.
 
@@ -318,6 +370,7 @@ def nnf(f: Formula) -> Formula:
     return _nnf(f, False)
 
 
+@deep
 def negate(f: Formula) -> Formula:
     """The negation of ``f``, in negation normal form."""
     return _nnf(f, True)

@@ -41,8 +41,11 @@ from planner.formulas.ast import (
 
 __all__ = ["LTLSyntaxError", "parse", "tokenize"]
 
-#: Deepest nesting of parentheses accepted (keeps recursion bounded).
-MAX_DEPTH = 200
+#: Deepest formula accepted: levels of operators from the root to a leaf (``F F a``
+#: is 3 deep, parentheses do not count). Deeper text is a syntax error naming this
+#: limit; every formula within it is parsed, rewritten and translated (the parser by
+#: a loop, the rest on a stack sized for it, see :mod:`planner.formulas.deep`).
+MAX_DEPTH = 2000
 
 
 class _Token(NamedTuple):
@@ -156,69 +159,75 @@ def _found(tok: _Token) -> str:
     return "end of input" if tok.kind == "end" else repr(tok.text)
 
 
-class _Parser:
-    def __init__(self, text: str) -> None:
-        self.tokens = tokenize(text)
-        self.pos = 0
+def _checked(node: Formula, tok: _Token) -> Formula:
+    if node._depth > MAX_DEPTH:
+        raise LTLSyntaxError(tok.column, f"formula nested more than {MAX_DEPTH} levels deep "
+                                         f"(the limit planner.formulas.parser.MAX_DEPTH)")
+    return node
 
-    def peek(self) -> _Token:
-        return self.tokens[self.pos]
 
-    def take(self) -> _Token:
-        tok = self.tokens[self.pos]
-        self.pos += 1
-        return tok
+def _parse_tokens(tokens: list[_Token]) -> Formula:
+    """Operator-precedence parsing by a loop (no recursion, so any nesting of
+    parentheses and operators is read; depth is checked as nodes are built).
 
-    def expect(self, kind: str, what: str) -> None:
-        tok = self.peek()
-        if tok.kind != kind:
-            raise LTLSyntaxError(tok.column, f"expected {what} but found {_found(tok)}")
-        self.pos += 1
+    The stack ``pending`` holds ``"("`` markers, prefix operators and binary
+    operators, each with its token; a prefix operator applies to the operand
+    that completes right after it, so it never waits under a binary one.
+    """
+    operands: list[Formula] = []
+    pending: list[tuple[str, _Token]] = []
+    pos = 0
 
-    def expression(self, depth: int) -> Formula:
-        """Binary operators by operator precedence (shunting-yard, no recursion)."""
-        operands = [self.operand(depth)]
-        pending: list[str] = []
+    def reduce() -> None:
+        kind, tok = pending.pop()
+        right, left = operands.pop(), operands.pop()
+        operands.append(_checked(_BINARY[kind][2](left, right), tok))
 
-        def reduce() -> None:
-            right, left = operands.pop(), operands.pop()
-            operands.append(_BINARY[pending.pop()][2](left, right))
+    def completed() -> None:  # an operand is complete: apply the prefixes before it
+        while pending and pending[-1][0] in _UNARY:
+            kind, tok = pending.pop()
+            operands.append(_checked(_UNARY[kind](operands.pop()), tok))
 
-        while self.peek().kind in _BINARY:
-            kind = self.take().kind
-            prec, right_assoc, _ = _BINARY[kind]
-            while pending:
-                top = _BINARY[pending[-1]][0]
-                if top > prec or (top == prec and not right_assoc):
-                    reduce()
-                else:
-                    break
-            pending.append(kind)
-            operands.append(self.operand(depth))
-        while pending:
-            reduce()
-        return operands[0]
-
-    def operand(self, depth: int) -> Formula:
-        """Prefix operators followed by an atom or a parenthesised expression."""
-        prefixes: list[type[Unary]] = []
-        while self.peek().kind in _UNARY:
-            prefixes.append(_UNARY[self.take().kind])
-        tok = self.take()
+    while True:
+        # an operand: prefix operators and "(" markers, then an atom
+        tok = tokens[pos]
+        pos += 1
+        if tok.kind in _UNARY or tok.kind == "(":
+            pending.append((tok.kind, tok))
+            continue
         if tok.kind == "prop":
-            f: Formula = Prop(tok.text)
+            operands.append(Prop(tok.text))
         elif tok.kind == "const":
-            f = TRUE if tok.text in ("true", "1") else FALSE
-        elif tok.kind == "(":
-            if depth >= MAX_DEPTH:
-                raise LTLSyntaxError(tok.column, f"more than {MAX_DEPTH} nested parentheses")
-            f = self.expression(depth + 1)
-            self.expect(")", "')'")
+            operands.append(TRUE if tok.text in ("true", "1") else FALSE)
         else:
             raise LTLSyntaxError(tok.column, f"expected a formula but found {_found(tok)}")
-        for op in reversed(prefixes):
-            f = op(f)
-        return f
+        completed()
+        # then closing parentheses and at most one binary operator
+        while True:
+            tok = tokens[pos]
+            if tok.kind in _BINARY:
+                prec, right_assoc, _ = _BINARY[tok.kind]
+                while pending and pending[-1][0] in _BINARY:
+                    top = _BINARY[pending[-1][0]][0]
+                    if top > prec or (top == prec and not right_assoc):
+                        reduce()
+                    else:
+                        break
+                pending.append((tok.kind, tok))
+                pos += 1
+                break
+            while pending and pending[-1][0] in _BINARY:
+                reduce()
+            if tok.kind == ")" and pending:  # pending[-1] is the matching "("
+                pending.pop()
+                pos += 1
+                completed()
+                continue
+            if pending:  # an unclosed "("
+                raise LTLSyntaxError(tok.column, f"expected ')' but found {_found(tok)}")
+            if tok.kind != "end":
+                raise LTLSyntaxError(tok.column, f"expected end of input but found {_found(tok)}")
+            return operands[0]
 
 
 def parse(text: str) -> Formula:
@@ -232,11 +241,9 @@ def parse(text: str) -> Formula:
 
     Raises:
         LTLSyntaxError: with the 1-based column of the offending token, e.g.
-            ``column 7: expected ')' but found end of input``.
+            ``column 7: expected ')' but found end of input``; also for a formula
+            nested more than :data:`MAX_DEPTH` levels deep.
     """
     if not isinstance(text, str):
         raise TypeError(f"expected a string, got {type(text).__name__}")
-    parser = _Parser(text)
-    f = parser.expression(0)
-    parser.expect("end", "end of input")
-    return f
+    return _parse_tokens(tokenize(text))

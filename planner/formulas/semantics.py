@@ -30,6 +30,7 @@ from planner.formulas.ast import (
     WeakUntil,
     Xor,
 )
+from planner.formulas.deep import call_deep
 from planner.formulas.parser import parse
 
 Letter = Collection[str]
@@ -121,4 +122,4 @@ def holds(formula: Formula | str, prefix: Sequence[Letter], cycle: Sequence[Lett
     letters = list(prefix) + list(cycle)
     n = len(letters)
     succ = list(range(1, n)) + [len(prefix)]
-    return _evaluate(formula, letters, succ, {})[0]
+    return call_deep(formula._depth, _evaluate, formula, letters, succ, {})[0]

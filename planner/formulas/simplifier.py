@@ -44,11 +44,13 @@ from planner.formulas.ast import (
     negate,
     nnf,
 )
+from planner.formulas.deep import deep
 from planner.formulas.implication import implies, is_eventual, is_suspendable, is_universal
 
 _CACHE = 1 << 16
 
 
+@deep
 def simplify(f: Formula) -> Formula:
     """An equivalent, usually smaller formula, in negation normal form.
 
