@@ -122,60 +122,44 @@ def test_captions():
     assert (framed[:480] == 0).all() and (framed[480:] < 128).any()  # text in the band
 
 
-# ------------------------------------------------------------------ qpos through act
-def test_recording_act_sends_every_step_of_every_episode():
-    """The recording agent's act (unordered io_callback) inside a jitted, vmapped
-    while_loop, as the rollouts call it: every (episode, step) arrives once, with the
-    qpos of the state that step produced."""
+# ------------------------------------------------------------------ qpos through position
+def test_recording_position_sends_the_state_of_every_position():
+    """The recording agent's position (unordered io_callback) inside a jitted, vmapped
+    while_loop, as the rollouts call it: every position returned is a key of the sink,
+    holding the qpos of the state it was read from; a clash is flagged."""
     n, steps = 3, 5
-
-    def act(state, decision):
-        ps = state.pipeline_state
-        return state.replace(pipeline_state=ps + decision)
-
-    sink = {}
-    rec_act = recording._recording_act(act, sink)
-    state = _QState(jnp.zeros((n, 2)), {recording.EPISODE_KEY: jnp.arange(n, dtype=jnp.int32),
-                                     recording.STEP_KEY: jnp.zeros(n, jnp.int32)})
-    decisions = jnp.arange(n, dtype=jnp.float32)[:, None] * jnp.array([1.0, 10.0])
+    sink, clashes = {}, set()
+    position = recording._recording_position(lambda s: s.qpos[:2], sink, clashes)
+    velocity = jnp.array([[1.0, 10.0, 0.5], [1.5, -3.0, 0.2], [-2.0, 4.0, 0.1]])
 
     @jax.jit
-    def run(s):
-        return jax.lax.while_loop(lambda c: c[1] < steps,
-                                  lambda c: (jax.vmap(rec_act)(c[0], decisions), c[1] + 1),
-                                  (s, 0))[0]
+    def run(q):
+        def body(c):
+            q, xy, t = c
+            q = q + velocity
+            return q, xy.at[t].set(jax.vmap(lambda x: position(_QState(x)))(q)), t + 1
+        return jax.lax.while_loop(lambda c: c[2] < steps, body,
+                                  (q, jnp.zeros((steps, n, 2)), 0))[1]
 
-    final = run(state)
-    assert sorted(sink) == [(i, t) for i in range(n) for t in range(1, steps + 1)]
-    for (i, t), q in sink.items():
-        np.testing.assert_allclose(q, t * np.array([i, 10.0 * i]))
-    np.testing.assert_array_equal(final.info[recording.STEP_KEY], [steps] * n)
+    xy = np.asarray(run(jnp.zeros((n, 3))), np.float32)
+    assert len(sink) == n * steps and not clashes
+    for t in range(steps):
+        for i in range(n):
+            np.testing.assert_allclose(sink[xy[t, i].tobytes()],
+                                       (t + 1) * np.asarray(velocity[i]), rtol=1e-6)
+    position(_QState(jnp.array([1.0, 10.0, 7.0])))  # the position of (0, 0), another state
+    assert clashes == {xy[0, 0].tobytes()}
 
 
-@jax.tree_util.register_pytree_node_class
 class _QState:
-    """A minimal env state: ``pipeline_state.qpos`` and ``info``, with ``replace``."""
+    """A minimal env state: ``pipeline_state.qpos``."""
 
-    def __init__(self, qpos, info):
-        self.qpos, self.info = qpos, info
+    def __init__(self, qpos):
+        self.qpos = qpos
 
     @property
     def pipeline_state(self):
         return self
-
-    def replace(self, pipeline_state=None, info=None):
-        qpos = self.qpos if pipeline_state is None else pipeline_state
-        return _QState(qpos, self.info if info is None else info)
-
-    def __add__(self, other):
-        return self.qpos + other
-
-    def tree_flatten(self):
-        return (self.qpos, self.info), None
-
-    @classmethod
-    def tree_unflatten(cls, aux, children):
-        return cls(*children)
 
 
 # ------------------------------------------------------------------ LetterWorld end to end

@@ -200,10 +200,15 @@ def configure_run(parser: argparse.ArgumentParser) -> Handler:
         agent = _load_agent(args.agent)
         try:
             if args.video:
-                from gcrl_ltl.recording import record
+                from gcrl_ltl.recording import RecordingError, record
 
-                recording = record(agent, args.formula, episodes=args.episodes,
-                                   seed=args.seed, timeout=args.timeout, **_run_kwargs(args))
+                try:
+                    recording = record(agent, args.formula, episodes=args.episodes,
+                                       seed=args.seed, timeout=args.timeout,
+                                       **_run_kwargs(args))
+                except RecordingError as e:
+                    print(f"gcrl-ltl run: {e}", file=sys.stderr)
+                    return 1
                 result = recording.result
             else:
                 result = agent.run(args.formula, episodes=args.episodes, seed=args.seed,

@@ -4,12 +4,13 @@
 (same weights, same layouts, same PRNG streams, same execution) and keeps,
 besides the usual :class:`~gcrl_ltl.agent.RunResult`, every step's MuJoCo
 ``qpos`` for envs simulated with MJX, so that :mod:`gcrl_ltl.video` renders the
-very rollout that was judged. The rollout code is not touched: the recording
-agent's ``act`` (one env step per decision) hands the new ``qpos`` to the host
-with an unordered ``io_callback``, tagged with the episode and step numbers it
-carries in ``state.info`` (the keys `EPISODE_KEY` and `STEP_KEY`, which the
-envs' ``step`` passes through like any wrapper's), and the episodes start from
-the resets ``run`` would draw (``initial_state``).
+very rollout that was judged. The rollout code is not touched: whatever path it
+takes, ``RunResult.positions[i, t]`` is what ``setup.position`` returned for the
+state ``s_t``; the recording agent's ``position`` also hands that state's
+``qpos`` to the host (an unordered ``io_callback``) keyed by the position it
+returns, and :func:`record` looks every recorded position up again (two
+different physics states at bit-identical positions would be ambiguous: the
+recording then fails rather than guess).
 
 :func:`track` says, for each step of one recorded episode, which step of its
 plan the agent was pursuing (the pointer rule of :mod:`gcrl_ltl.plan_arrays`
@@ -74,65 +75,64 @@ def record(agent: LTLAgent, formula: str, episodes: int = 1, seed: int = 0,
     Args:
         agent: the agent (not modified).
         formula: LTL formula over the env's propositions.
-        episodes, seed, **run_kwargs: as for :meth:`LTLAgent.run_tasks` (the episodes run
-            as one batch).
+        episodes, seed, **run_kwargs: as for :meth:`LTLAgent.run_tasks`.
 
     Returns:
         The :class:`Recording`.
+
+    Raises:
+        RecordingError: a step's physics state did not reach the host, or was ambiguous.
     """
     sim = physics_env(agent.env)
-    setup = agent.setup
-    sink: dict[tuple[int, int], np.ndarray] = {}
-    state = None
-    if sim is not None:
-        keys = jax.random.split(jax.random.PRNGKey(seed), episodes)  # as run_tasks draws
-        state = jax.jit(jax.vmap(agent.env.reset))(keys)
-        state = state.replace(info={**state.info,
-                                    EPISODE_KEY: jnp.arange(episodes, dtype=jnp.int32),
-                                    STEP_KEY: jnp.zeros(episodes, jnp.int32)})
-        setup = dataclasses.replace(setup, act=_recording_act(setup.act, sink))
-    # A new agent when act changes (its jitted rollouts differ); else the agent itself.
-    recorder = agent if sim is None else LTLAgent(setup, agent.params, agent.goal_vectors,
-                                                  agent.activation, agent.goal_value_spec)
+    sink: dict[bytes, np.ndarray] = {}
+    clashes: set[bytes] = set()
+    recorder = agent  # an env without physics: nothing more to record
+    if sim is not None:  # a new agent: its position differs, so do its jitted rollouts
+        position = _recording_position(agent.setup.position, sink, clashes)
+        recorder = LTLAgent(dataclasses.replace(agent.setup, position=position), agent.params,
+                            agent.goal_vectors, agent.activation, agent.goal_value_spec)
     rounds, restore = _count_calls(recorder, "_table")  # one call per planning round
     try:
-        result = recorder.run_tasks([formula] * episodes, seed=seed, initial_state=state,
-                                    **run_kwargs)
+        result = recorder.run(formula, episodes=episodes, seed=seed, **run_kwargs)
     finally:
         restore()
     replanned = bool(run_kwargs.get("replan_every") or run_kwargs.get("replan_on_progress")
                      or rounds[0] > 1)
     qpos = None
     if sim is not None:
-        steps = result.traces.shape[1]
-        qpos = np.zeros((episodes, steps, sim.mj_model.nq))
-        qpos[:, 0] = np.asarray(state.pipeline_state.qpos)
-        for (i, t), q in sink.items():
-            qpos[i, t] = q
-        if len(sink) != episodes * (steps - 1):
-            raise RuntimeError(f"recorded {len(sink)} of {episodes * (steps - 1)} steps")
+        xy = np.ascontiguousarray(result.positions, np.float32)
+        keys = [x.tobytes() for x in xy.reshape(-1, xy.shape[-1])]
+        missing = sum(k not in sink for k in keys)
+        ambiguous = sum(k in clashes for k in keys)
+        if missing or ambiguous:
+            raise RecordingError(f"recording failed: of {len(keys)} steps, {missing} physics "
+                                 f"states did not arrive and {ambiguous} were ambiguous")
+        qpos = np.stack([sink[k] for k in keys]).reshape(*xy.shape[:-1], -1)
     dt = None if sim is None else float(sim.dt)
     return Recording(result, qpos, dt, agent.setup.name, replanned)
 
 
-EPISODE_KEY, STEP_KEY = "recording_episode", "recording_step"
-"""``state.info`` keys of the recording agent: int32 episode number and steps taken."""
+class RecordingError(RuntimeError):
+    """The physics states of a run could not be recorded."""
 
 
-def _recording_act(act: Any, sink: dict) -> Any:
-    """``act`` that also sends ``(episode, step, qpos)`` of every new state to ``sink``."""
+def _recording_position(position: Any, sink: dict, clashes: set) -> Any:
+    """``position`` that also sends the state's ``qpos`` to ``sink``, keyed by the bytes of
+    the float32 position it returns (``clashes``: keys seen with different states)."""
     from jax.experimental import io_callback
 
-    def store(episode, step, qpos) -> None:
-        sink[int(episode), int(step)] = np.asarray(qpos, np.float64)
+    def store(xy, qpos) -> None:
+        key, q = np.asarray(xy, np.float32).tobytes(), np.asarray(qpos, np.float64)
+        old = sink.setdefault(key, q)
+        if old is not q and not np.array_equal(old, q):
+            clashes.add(key)
 
-    def recording_act(state, decision):
-        new = act(state, decision)
-        step = state.info[STEP_KEY] + 1
-        io_callback(store, None, state.info[EPISODE_KEY], step, new.pipeline_state.qpos)
-        return new.replace(info={**new.info, STEP_KEY: step})
+    def recording_position(state):
+        xy = position(state).astype(jnp.float32)
+        io_callback(store, None, xy, state.pipeline_state.qpos)
+        return xy
 
-    return recording_act
+    return recording_position
 
 
 def _count_calls(obj: Any, name: str) -> tuple[list[int], Any]:
