@@ -336,3 +336,33 @@ def load_pytree(path: str | os.PathLike, template: Any) -> tuple[Any, dict[str, 
                 f"{path}: {_key(p)} has shape {np.shape(value)}, expected {np.shape(like)}")
         leaves.append(jnp.asarray(value, dtype=jnp.asarray(like).dtype))
     return jax.tree_util.tree_unflatten(treedef, leaves), meta
+
+
+PROVENANCE_FIELDS = ("command", "git_commit", "source_state", "config", "env_steps",
+                     "wall_time_s", "device", "versions", "created")
+"""What every trained checkpoint's sidecar records about how it was made."""
+
+
+def provenance(metadata: Mapping[str, Any]) -> dict[str, Any]:
+    """The :data:`PROVENANCE_FIELDS` of a sidecar, agent or primitives (``None`` where
+    absent).
+
+    Agents keep them under ``training`` / ``versions`` / ``config`` (``gcrl_ltl.train``),
+    primitives under ``command`` / ``log`` / ``ppo`` (``gcrl_ltl.primitives``). A sidecar
+    written before a field was recorded may say why it is unknown in
+    ``provenance_note``.
+    """
+    training = metadata.get("training") or {}
+    log = metadata.get("log") or {}
+    versions = metadata.get("versions") or {}
+    return {
+        "command": training.get("command") or metadata.get("command"),
+        "git_commit": versions.get("git_commit"),
+        "source_state": versions.get("source_state"),
+        "config": metadata.get("config") or metadata.get("ppo"),
+        "env_steps": training.get("env_steps", log.get("env_steps")),
+        "wall_time_s": training.get("total_wall_time_s", log.get("wall_time_s")),
+        "device": training.get("device") or metadata.get("device"),
+        "versions": versions or None,
+        "created": metadata.get("created"),
+    }

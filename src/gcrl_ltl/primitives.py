@@ -64,10 +64,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import datetime
 import importlib
 import json
-import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -514,14 +512,6 @@ def load_primitives(path: str | Path = DEFAULT_CHECKPOINT) -> tuple[nn.Params, d
     return ckpt.params["policy"], meta
 
 
-def _git_commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                              cwd=Path(__file__).parent, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
 def _parse_overrides(cfg: PPOConfig, items: list[str]) -> PPOConfig:
     """``FIELD=VALUE`` strings applied to ``cfg``, each parsed like its field (JSON for
     tuples and booleans)."""
@@ -536,6 +526,7 @@ def _parse_overrides(cfg: PPOConfig, items: list[str]) -> PPOConfig:
 def main(argv: list[str] | None = None) -> None:
     """CLI: train (or re-evaluate), evaluate and save an environment's primitives."""
     import envs_mjx
+    from gcrl_ltl.train import versions
 
     parser = argparse.ArgumentParser(description="Train the primitive skills (Eq. 7 / Eq. 8).")
     parser.add_argument("--env", default="zones",
@@ -581,10 +572,10 @@ def main(argv: list[str] | None = None) -> None:
         meta = {"env": args.env, "action_set": args.commands, "mix": "command",
                 "command": " ".join(["python -m gcrl_ltl.primitives",
                                      *(argv or sys.argv[1:])]),
-                "git_commit": _git_commit(), "date": datetime.date.today().isoformat(),
                 "ppo": dataclasses.asdict(cfg), "switch_prob": args.switch_prob,
                 "training_commands": command_names(commands), "seed": args.seed,
-                "device": device, "jax": jax.__version__}
+                "device": device, "versions": versions(),
+                "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
 
         def snapshot(policy: nn.Params, log: dict[str, Any]) -> None:
             save_primitives(f"{out}_partial", policy, skills, env, {**meta, "log": log})

@@ -344,8 +344,18 @@ def versions() -> dict[str, str]:
 
 def source_revision() -> dict[str, str]:
     """``git_commit`` (40 hex digits, or ``"unknown"`` outside a git checkout) and
-    ``source_state``: ``"clean"``, or ``"uncommitted changes <sha256 of git diff HEAD>"``."""
+    ``source_state``: ``"clean"``, or ``"uncommitted changes <sha256 of git diff HEAD>"``.
+
+    A copy of the tree without ``.git`` (a remote GPU machine) reports what its launcher
+    recorded in ``GCRL_LTL_GIT_COMMIT`` and ``GCRL_LTL_SOURCE_STATE`` (``python -m
+    gcrl_ltl.train --source-env`` prints them for the current checkout)."""
     import hashlib
+    import os
+
+    launcher = os.environ.get("GCRL_LTL_GIT_COMMIT", "")
+    if len(launcher) == 40 and not (Path(__file__).resolve().parents[2] / ".git").exists():
+        return {"git_commit": launcher, "source_state": os.environ.get(
+            "GCRL_LTL_SOURCE_STATE", "unknown") + " (recorded by the launcher)"}
 
     def git(*args: str) -> subprocess.CompletedProcess:
         return subprocess.run(["git", *args], capture_output=True, text=True,
@@ -477,10 +487,17 @@ def train_goal_conditioned(
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    """``python -m gcrl_ltl.train ...`` is ``gcrl-ltl train ...`` (one entry point)."""
+    """``python -m gcrl_ltl.train ...`` is ``gcrl-ltl train ...`` (one entry point);
+    ``--source-env`` prints the source revision as shell assignments for a launcher."""
     from gcrl_ltl.cli import main as cli_main
 
-    sys.exit(cli_main(["train", *(sys.argv[1:] if argv is None else argv)]))
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv == ["--source-env"]:
+        rev = source_revision()
+        print(f"export GCRL_LTL_GIT_COMMIT={rev['git_commit']}\n"
+              f"export GCRL_LTL_SOURCE_STATE='{rev['source_state']}'")
+        return
+    sys.exit(cli_main(["train", *argv]))
 
 
 if __name__ == "__main__":
