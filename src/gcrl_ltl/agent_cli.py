@@ -6,12 +6,11 @@ Imported only when one of them runs (see :mod:`gcrl_ltl.cli`).
 from __future__ import annotations
 
 import argparse
-import math
 import sys
-from collections.abc import Callable
 from pathlib import Path
 
-from gcrl_ltl.cli import CommandError, Handler, planner_errors
+from gcrl_ltl import run_report
+from gcrl_ltl.cli import CommandError, CommandFailed, Handler, fraction, integer, planner_errors
 
 _AGENT_HELP = "a shipped checkpoint name (the environment's name) or a .npz path"
 
@@ -26,37 +25,17 @@ def _writable(option: str, path: str) -> None:
 
 
 def _load_agent(name: str):
+    """The agent of a checkpoint; a missing one is a usage error (exit 2), a damaged or
+    inconsistent file a failure (exit 1)."""
     from gcrl_ltl.agent import LTLAgent
     from gcrl_ltl.checkpoint import CheckpointMismatchError
 
     try:
         return LTLAgent.load(name)
-    except (FileNotFoundError, CheckpointMismatchError, ValueError) as e:
-        raise CommandError(str(e)) from e
-
-
-def integer(low: int) -> Callable[[str], int]:
-    """argparse type: an integer ``>= low`` (``3e6`` accepted)."""
-    def parse(text: str) -> int:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-        if not math.isfinite(value) or value != int(value) or value < low:
-            raise argparse.ArgumentTypeError(f"expected an integer >= {low}, got {text!r}")
-        return int(value)
-    return parse
-
-
-def fraction(text: str) -> float:
-    """argparse type: a number in (0, 1]."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not 0.0 < value <= 1.0:  # also refuses nan
-        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}")
-    return value
+    except CheckpointMismatchError as e:
+        raise CommandFailed(str(e)) from None
+    except (FileNotFoundError, ValueError) as e:
+        raise CommandError(str(e)) from None
 
 
 def _common_run_args(parser: argparse.ArgumentParser) -> None:
@@ -85,10 +64,15 @@ def configure_train(parser: argparse.ArgumentParser) -> Handler:
                         help="environment: " + "; ".join(
                             f"{n} (presets {', '.join(p)})" for n, p in by_env.items()))
     parser.add_argument("--preset", default=None,
-                        help="config preset (default: the env's first)")
+                        help="config preset: " + "; ".join(
+                            f"{', '.join(p)} for {n}" for n, p in by_env.items())
+                        + " (default: the env's first)")
     parser.add_argument("--set", dest="overrides", action="append", default=[],
-                        metavar="KEY=VALUE", help="override a config field, e.g. ppo.lr=3e-4")
-    parser.add_argument("--out", default="runs", help="output directory (default: runs)")
+                        metavar="KEY=VALUE",
+                        help="override a config field, e.g. ppo.lr=3e-4 (repeatable); "
+                             "'gcrl-ltl config PRESET' lists every key with its default")
+    parser.add_argument("--out", default="runs",
+                        help="output directory; never checkpoints/ unless named (default: runs)")
     parser.add_argument("--name", default=None, help="checkpoint name (default: ENV)")
     parser.add_argument("--resume", action="store_true", help="continue from the last save")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -98,20 +82,24 @@ def configure_train(parser: argparse.ArgumentParser) -> Handler:
                              "agent; --set takes ppo.FIELD=VALUE; writes <out>/<skills name>")
 
     def handler(args: argparse.Namespace) -> int:
+        from gcrl_ltl.checkpoint import CorruptCheckpointError
         from gcrl_ltl.train import TrainingDivergedError, train_goal_conditioned
 
         if args.skills:
             return _train_skills(args)
 
+        _check_overrides(args.env, args.preset, args.overrides)
         try:
             path = train_goal_conditioned(args.env, args.preset, args.overrides,
                                           Path(args.out), resume=args.resume,
                                           progress=not args.no_progress, name=args.name,
                                           logdir=args.logdir)
+        except CorruptCheckpointError as e:  # the training state to resume from
+            raise CommandFailed(str(e)) from None
         except KeyError as e:
-            raise CommandError(str(e.args[0]) if e.args else str(e)) from e
+            raise CommandError(str(e.args[0]) if e.args else str(e)) from None
         except ValueError as e:
-            raise CommandError(str(e)) from e
+            raise CommandError(str(e)) from None
         except TrainingDivergedError as e:
             print(f"gcrl-ltl train: {e}", file=sys.stderr)
             return 1
@@ -125,6 +113,43 @@ def configure_train(parser: argparse.ArgumentParser) -> Handler:
         return 0
 
     return handler
+
+
+def _check_overrides(env: str, preset: str | None, overrides: list[str]) -> None:
+    """Each ``--set KEY=VALUE`` must name a key of :func:`gcrl_ltl.config.settings` and
+    parse as that field's type; the whole configuration must then validate. One line
+    naming the item otherwise (checked before the trainer builds anything)."""
+    import difflib
+
+    from gcrl_ltl import config as C
+
+    try:
+        cfg = C.get_preset(preset or C.default_preset(env), env)
+    except ValueError as e:
+        raise CommandError(str(e)) from None
+    known = {s.key: s for s in C.settings(cfg)}
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        if not sep:
+            raise CommandError(f"--set {item!r}: expected KEY=VALUE")
+        if key == "env.name" and text != env:
+            raise CommandError(f"--set {item}: the environment is chosen by the ENV argument "
+                               f"({env}), not by --set")
+        if key not in known:
+            close = difflib.get_close_matches(key, known, n=1)
+            hint = f"; did you mean {close[0]}?" if close else ""
+            raise CommandError(f"--set {key}: no such setting{hint} ('gcrl-ltl config "
+                               f"{preset or env}' lists them)")
+        try:
+            if key.startswith("env.config."):  # typed like the env's own default
+                item = f"{key}={C.parse_value(text, known[key].default)!r}"
+            cfg = C.apply_overrides(cfg, [item])
+        except (ValueError, TypeError, KeyError) as e:
+            raise CommandError(f"--set {item}: {e}") from None
+    try:
+        C.validate(cfg)
+    except ValueError as e:
+        raise CommandError(str(e)) from None
 
 
 def _train_skills(args: argparse.Namespace) -> int:
@@ -150,10 +175,19 @@ def _train_skills(args: argparse.Namespace) -> int:
     return 0
 
 
+def _suites() -> str:
+    """The suites of every env, for ``--help``: ``paper, avoidance (letters); ...``."""
+    import envs_mjx
+    from gcrl_ltl.suites import suites
+
+    return "; ".join(f"{', '.join(suites(n)) or '(none)'} for {n}" for n in envs_mjx.names())
+
+
 def configure_eval(parser: argparse.ArgumentParser) -> Handler:
     """Arguments of ``gcrl-ltl eval``."""
     parser.add_argument("agent", help=_AGENT_HELP)
-    parser.add_argument("--suite", default="paper", help="suite or task family (default: paper)")
+    parser.add_argument("--suite", default="paper", help=f"a suite ({_suites()}) or a task "
+                        "family of the agent's env (default: paper)")
     parser.add_argument("--episodes", type=integer(1), default=1000,
                         help="episodes per family (default: 1000)")
     _common_run_args(parser)
@@ -215,16 +249,8 @@ def configure_run(parser: argparse.ArgumentParser) -> Handler:
                                    timeout=args.timeout, **_run_kwargs(args))
         except planner_errors() as e:
             raise CommandError(str(e)) from e
-        words = _VERDICTS
         print(result.plans[0].describe())
-        for i in range(min(len(result.verdicts), 20)):
-            outcome = (f"success after {result.steps[i]} steps" if result.success[i]
-                       else "no success")
-            print(f"episode {i}: {outcome} (LTL3 verdict: {words[int(result.verdicts[i])]}, "
-                  f"accepting visits {result.accepting_visits[i]})")
-        print(f"success rate {result.success_rate:.3f}, discounted return "
-              f"{result.mean_discounted_return:.3f} over {len(result.verdicts)} episode(s), "
-              f"seed {args.seed}")
+        print("\n".join(run_report.report(result, args.seed)))
         if args.plot:
             print(f"picture: {_plot(agent, result, args.plot, args.formula)}")
         if args.video:

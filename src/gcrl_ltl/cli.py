@@ -8,9 +8,13 @@ and never import JAX. A target has the signature::
     def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
 
 It adds the subcommand's arguments to ``parser`` and returns the handler that
-runs it (its return value is the exit status). A handler reports a user error
-(bad formula, unknown proposition, ...) by raising :class:`CommandError`,
-which prints one line on stderr and exits with status 2.
+runs it (its return value is the exit status). Every error is one line on
+stderr, never a traceback: a usage error (bad option value, bad formula,
+unknown proposition, unknown ``--set`` key, ...) exits with status 2 — argparse's
+own errors included — and is raised by a handler as :class:`CommandError`; a
+failure of a valid command (a damaged checkpoint, a diverged training run) exits
+with status 1 and is raised as :class:`CommandFailed`. ``--help`` shows every
+option's default.
 
 To add a subcommand, write ``configure`` in its own module and add one line
 to :data:`COMMANDS`, as ``train``, ``eval`` and ``run`` do (:mod:`gcrl_ltl.agent_cli`).
@@ -20,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -30,7 +35,78 @@ Handler = Callable[[argparse.Namespace], int]
 
 
 class CommandError(Exception):
-    """A user error: printed as one line on stderr, exit status 2."""
+    """A usage error: printed as one line on stderr, exit status 2."""
+
+    status = 2
+
+
+class CommandFailed(CommandError):
+    """A valid command that failed (damaged input file, diverged run): one line, status 1."""
+
+    status = 1
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """Appends ``(default: X)`` to every option whose help does not state its default."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        default = action.default
+        if ("default" in text or default is None or default is False
+                or default is argparse.SUPPRESS or default == []
+                or not (action.option_strings or action.nargs in ("?", "*"))):
+            return text
+        return f"{text} (default: %(default)s)".lstrip()
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse with one-line errors (``PROG: error: MESSAGE (see PROG --help)``, status 2)
+    and the defaults in ``--help``."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+# ----------------------------------------------------------------------------- argument types
+
+
+def integer(low: int) -> Callable[[str], int]:
+    """argparse type: an integer ``>= low`` (``3e6`` accepted)."""
+    def parse(text: str) -> int:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if not math.isfinite(value) or value != int(value) or value < low:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {low}, got {text!r}")
+        return int(value)
+    return parse
+
+
+def fraction(text: str) -> float:
+    """argparse type: a number in (0, 1]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not 0.0 < value <= 1.0:  # also refuses nan
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}")
+    return value
+
+
+def non_negative(text: str) -> float:
+    """argparse type: a finite number ``>= 0``."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(value) and value >= 0.0):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
+    return value
 
 
 @dataclass(frozen=True)
@@ -57,6 +133,8 @@ COMMANDS: tuple[Command, ...] = (
     Command("eval", "evaluate an agent on the paper's task suites",
             "gcrl_ltl.agent_cli:configure_eval"),
     Command("run", "run an agent on one LTL formula", "gcrl_ltl.agent_cli:configure_run"),
+    Command("config", "list every training setting --set accepts, with its default and "
+                      "meaning", "gcrl_ltl.config_cli:configure_config"),
 )
 
 
@@ -159,8 +237,9 @@ def configure_plan(parser: argparse.ArgumentParser) -> Handler:
                                         "the formula's, sorted, or the automaton's)")
     parser.add_argument("--exclusive", action="store_true",
                         help="at most one proposition holds at a time (zones, rooms)")
-    parser.add_argument("--omega", type=float, default=5.0,
-                        help="weight of the cycle in the lasso cost (default: 5)")
+    parser.add_argument("--omega", type=non_negative, default=5.0,
+                        help="weight of the cycle in the lasso cost, a finite number >= 0 "
+                             "(default: 5)")
     return run_plan
 
 
@@ -200,7 +279,7 @@ def _chosen(argv: Sequence[str]) -> str | None:
 
 def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     """The parser; only the subcommand named in ``argv`` gets its arguments (and import)."""
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog="gcrl-ltl",
         description="Instruct goal-conditioned RL agents with LTL formulas.")
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
@@ -222,7 +301,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.handler(args) or 0)
     except CommandError as e:
         print(f"gcrl-ltl {args.command}: error: {e}", file=sys.stderr)
-        return 2
+        return e.status
 
 
 if __name__ == "__main__":  # `python -m gcrl_ltl.cli`: use the importable module's classes

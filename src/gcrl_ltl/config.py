@@ -211,8 +211,9 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     return cfg
 
 
-def env_config_fields(env_name: str) -> tuple[str, ...]:
-    """The settings ``env.config.<field>`` may name: the env config dataclass's fields."""
+def env_config_class(env_name: str) -> type | None:
+    """The config dataclass of an environment (the ``config`` argument of its class),
+    whose fields ``env.config.<field>`` may set; None if it has none."""
     import inspect
     import typing
 
@@ -222,8 +223,90 @@ def env_config_fields(env_name: str) -> tuple[str, ...]:
     hint = typing.get_type_hints(cls.__init__).get("config")
     config_cls = next((a for a in typing.get_args(hint) if dataclasses.is_dataclass(a)), hint)
     if not (inspect.isclass(config_cls) and dataclasses.is_dataclass(config_cls)):
-        return ()
-    return tuple(f.name for f in dataclasses.fields(config_cls))
+        return None
+    return config_cls
+
+
+def env_config_fields(env_name: str) -> tuple[str, ...]:
+    """The settings ``env.config.<field>`` may name: the env config dataclass's fields."""
+    config_cls = env_config_class(env_name)
+    return () if config_cls is None else tuple(f.name for f in dataclasses.fields(config_cls))
+
+
+# ----------------------------------------------------------------------------- introspection
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One key that ``--set KEY=VALUE`` accepts.
+
+    Attributes:
+        key: dotted name, e.g. ``"ppo.lr"`` or ``"env.config.wrap"``.
+        value: its value in the preset.
+        default: its value in the dataclass defaults (:class:`TrainConfig`, or the
+            env's config class for ``env.config.*``).
+        doc: the field's docstring (the string literal after it), whitespace-joined.
+    """
+
+    key: str
+    value: Any
+    default: Any
+    doc: str
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """The attribute docstrings of a dataclass and its bases (the string literal
+    written right after each field), whitespace-joined; ``{}`` without source."""
+    import ast as syntax
+    import inspect
+    import textwrap
+
+    docs: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        if not dataclasses.is_dataclass(klass):
+            continue
+        try:
+            tree = syntax.parse(textwrap.dedent(inspect.getsource(klass)))
+        except (OSError, TypeError, SyntaxError):
+            continue
+        body = tree.body[0].body if tree.body and isinstance(tree.body[0], syntax.ClassDef) else []
+        for node, after in zip(body, body[1:], strict=False):
+            if (isinstance(node, syntax.AnnAssign) and isinstance(node.target, syntax.Name)
+                    and isinstance(after, syntax.Expr) and isinstance(after.value, syntax.Constant)
+                    and isinstance(after.value.value, str)):
+                docs[node.target.id] = " ".join(after.value.value.split())
+    return docs
+
+
+def settings(cfg: TrainConfig) -> list[Setting]:
+    """Every key ``--set`` accepts for ``cfg`` (a preset), in declaration order: the
+    leaf fields of :class:`TrainConfig` and its sections, and ``env.config.<field>``
+    for each field of ``cfg.env.name``'s config dataclass."""
+    out: list[Setting] = []
+
+    def walk(node: Any, default: Any, prefix: str) -> None:
+        docs = field_docs(type(node))
+        for f in dataclasses.fields(node):
+            key, value, base = f"{prefix}{f.name}", getattr(node, f.name), getattr(default, f.name)
+            if dataclasses.is_dataclass(value):
+                walk(value, base, f"{key}.")
+            elif key == "env.config":
+                out.extend(_env_settings(cfg.env.name, value))
+            else:
+                out.append(Setting(key, value, base, docs.get(f.name, "")))
+
+    walk(cfg, TrainConfig(), "")
+    return out
+
+
+def _env_settings(env_name: str, overrides: Mapping[str, Any]) -> list[Setting]:
+    config_cls = env_config_class(env_name)
+    if config_cls is None:
+        return []
+    docs, defaults = field_docs(config_cls), config_cls()
+    return [Setting(f"env.config.{f.name}", overrides.get(f.name, getattr(defaults, f.name)),
+                    getattr(defaults, f.name), docs.get(f.name, ""))
+            for f in dataclasses.fields(config_cls)]
 
 
 # ----------------------------------------------------------------------------- overrides
