@@ -355,18 +355,21 @@ def _props_of(formula: str | Formula, props: Sequence[str] | None) -> tuple[str,
 
 
 def planner_for(formula: Spec, props: Sequence[str] | None = None, *,
-                exclusive: bool = False, omega: float = 5.0) -> Planner | ConjunctionPlanner:
+                exclusive: bool = False, omega: float = 5.0,
+                every_state: bool = False) -> Planner | ConjunctionPlanner:
     """The exact :class:`Planner`, or a :class:`ConjunctionPlanner` for a large conjunction
     (an automaton always gets the exact one).
 
-    Arguments and errors as for :class:`planner.planning.search.Planner`.
+    Arguments and errors as for :class:`planner.planning.search.Planner` (``every_state``
+    only for the exact one).
     """
     if isinstance(formula, Buchi):
-        return Planner(formula, props, exclusive=exclusive, omega=omega)
+        return Planner(formula, props, exclusive=exclusive, omega=omega,
+                       every_state=every_state)
     props = _props_of(formula, props)
     if is_large_conjunction(formula, props):
         return _conjunction_planner(formula, props, exclusive, omega)
-    return Planner(formula, props, exclusive=exclusive, omega=omega)
+    return Planner(formula, props, exclusive=exclusive, omega=omega, every_state=every_state)
 
 
 @lru_cache(maxsize=256)

@@ -127,6 +127,11 @@ class GBGraph:
             where ``term_avoid``) of row ``term_row`` from query ``term_query``;
             a row's weight is the max of its base and its terms.
         term_avoid: bool ``[K]``.
+        automaton: the trimmed automaton the nodes' states index (``node_state``).
+        state_node: int32 ``[S]`` the current-state node ``(q, Label(False))`` of each
+            state ``q`` of ``automaton``, where the graph was built with
+            ``every_state=True`` (-1 where dropped, or not built); node 0 is always
+            the initial state's.
     """
 
     props: tuple[str, ...]
@@ -153,6 +158,8 @@ class GBGraph:
     term_row: np.ndarray
     term_query: np.ndarray
     term_avoid: np.ndarray
+    automaton: Buchi | None = None
+    state_node: np.ndarray | None = None
 
     @property
     def n_nodes(self) -> int:
@@ -214,6 +221,7 @@ class _Builder:
         self.index: dict[tuple[int, Label], int] = {}
         self.node_loop: list[Edge | None] = []
         self.edges: list[tuple[int, int, Edge, str]] = []
+        self._explored = 0
 
     def node(self, state: int, label: Label) -> int:
         key = (state, label)
@@ -224,10 +232,13 @@ class _Builder:
                 _choose_loop(self.loops.get(state, []), label, self.exclusive, self.full))
         return self.index[key]
 
-    def explore(self) -> None:
-        """Breadth-first construction from the initial node (deterministic order)."""
-        self.node(self.b.init, Label(False))
-        i = 0
+    def explore(self, roots: list[int] | None = None) -> None:
+        """Breadth-first construction from the initial node, or from the current-state
+        nodes ``(q, Label(False))`` of the states ``roots`` (deterministic order); nodes
+        already explored keep their ids."""
+        for q in [self.b.init] if roots is None else roots:
+            self.node(q, Label(False))
+        i = self._explored
         while i < len(self.nodes):
             state, label = self.nodes[i]
             loop = self.node_loop[i]
@@ -236,6 +247,7 @@ class _Builder:
                 dst_label = label if e.pos == 0 else Label(True, e.pos, e.neg)
                 self.edges.append((i, self.node(e.dst, dst_label), e, kind))
             i += 1
+        self._explored = i
 
 
 def _useful(n: int, edges: list[tuple[int, int, Edge, str]], closes: np.ndarray) -> np.ndarray:
@@ -300,7 +312,7 @@ def _frozen(values, dtype) -> np.ndarray:
     return a
 
 
-def build_graph(b: Buchi, *, exclusive: bool = False) -> GBGraph:
+def build_graph(b: Buchi, *, exclusive: bool = False, every_state: bool = False) -> GBGraph:
     """Convert a Büchi automaton into G_B (Sec. 3.1).
 
     The automaton is trimmed first, so dead states never appear. Nodes that
@@ -310,12 +322,18 @@ def build_graph(b: Buchi, *, exclusive: bool = False) -> GBGraph:
         b: the automaton.
         exclusive: at most one proposition holds at a time (zones, rooms):
             guards needing two positive literals are dropped.
+        every_state: also build a current-state node ``(q, Label(False))`` for every
+            state ``q`` and what it reaches (``state_node``), explored after the
+            initial node's part, whose node ids and plans are unchanged: an agent
+            that tracks the automaton plans from the state it is really in.
 
     Returns:
         The graph, node 0 initial.
     """
     bld = _Builder(trim(b), exclusive)
     bld.explore()
+    if every_state:
+        bld.explore(list(range(bld.b.n_states)))
     n = len(bld.nodes)
     accepting = np.array([s in bld.b.accepting for s, _ in bld.nodes], dtype=bool)
     has_loop = np.array([lp is not None for lp in bld.node_loop], dtype=bool)
@@ -326,6 +344,10 @@ def build_graph(b: Buchi, *, exclusive: bool = False) -> GBGraph:
              if keep[s] and keep[d]]
     if not keep[0]:  # empty under `exclusive`: keep the bare initial node
         nodes, edges = [0], []
+    kept = {i: k for k, i in enumerate(nodes)}
+    state_node = [kept.get(bld.index.get((q, Label(False)), -1), -1) if every_state else -1
+                  for q in range(bld.b.n_states)]
+    state_node[bld.b.init] = 0
 
     terms = _Terms(bld.full, exclusive)
     for s, _, e, kind in edges:
@@ -366,6 +388,8 @@ def build_graph(b: Buchi, *, exclusive: bool = False) -> GBGraph:
         term_row=_frozen([r for r, _, _ in terms.rows], np.int32),
         term_query=_frozen([q for _, q, _ in terms.rows], np.int32),
         term_avoid=_frozen([a for _, _, a in terms.rows], bool),
+        automaton=bld.b,
+        state_node=_frozen(state_node, np.int32),
     )
 
 

@@ -72,6 +72,11 @@ class PlanStep:
         stay: propositions to keep while travelling (positive self-loop literals).
         kind: ``'reach'`` (ψ has a positive literal) or ``'jump'`` (ψ = ∧¬g_k).
         node: the G_B node reached by the step.
+        leave_costs: ``(proposition index, Δ)`` for each proposition whose letter leaves
+            the source node's self-loop without being the target, when the plan was
+            made with an avoid margin: Δ is the cost to go from the state that letter
+            leads to, less the cost to go from here (``inf``: no accepting run left).
+            Those with Δ above the margin are in ``avoid``.
     """
 
     target_pos: int
@@ -80,13 +85,25 @@ class PlanStep:
     stay: int
     kind: str
     node: int
+    leave_costs: tuple[tuple[int, float], ...] = ()
 
     def describe(self, props: Sequence[str]) -> str:
-        """One line: target, avoid and stay sets, kind."""
+        """One line: target, avoid (and why) and stay sets, kind."""
         target = _cube_text(self.target_pos, self.target_neg, props)
-        avoid = _names(self.avoid, props)
         stay = _names(self.stay, props)
-        return f"{self.kind} {target}   avoid: {avoid}   stay: {stay}   -> node {self.node}"
+        if self.leave_costs:
+            why = {p: ("dead end" if d == np.inf else f"+{d:.2f}") for p, d in self.leave_costs}
+            avoid = ", ".join(f"{props[p]} ({why[p]})" for p in _bit_indices(self.avoid)
+                              if p in why) or "-"
+            fatal = [props[p] for p in _bit_indices(self.avoid) if p not in why]
+            avoid = ", ".join(fatal + ([avoid] if avoid != "-" else [])) or "-"
+            allowed = [f"{props[p]} ({why[p]})" for p, _ in self.leave_costs
+                       if not self.avoid >> p & 1]
+            allow = f"   allowed: {', '.join(allowed)}" if allowed else ""
+        else:
+            avoid, allow = _names(self.avoid, props), ""
+        return (f"{self.kind} {target}   avoid: {avoid}{allow}   stay: {stay}   "
+                f"-> node {self.node}")
 
 
 @dataclass(frozen=True)
@@ -101,6 +118,9 @@ class Plan:
         cost: ``w(prefix) + ω·w(cycle)`` (the hold's weight for an empty cycle).
         hold_avoid, hold_stay: self-loop constraint kept forever when the
             cycle is empty (0 when it is ``true`` or the cycle is not empty).
+        start: the G_B node the prefix starts from.
+        avoid_margin: the margin the avoid sets were decided with (None: only
+            letters that end every run are avoided, see :func:`best_lasso`).
     """
 
     props: tuple[str, ...]
@@ -109,6 +129,8 @@ class Plan:
     cost: float
     hold_avoid: int = 0
     hold_stay: int = 0
+    start: int = 0
+    avoid_margin: float | None = None
 
     def describe(self) -> str:
         """A readable multi-line description of the lasso."""
@@ -120,6 +142,10 @@ class Plan:
             hold = _cube_text(self.hold_stay, self.hold_avoid, self.props)
             lines.append(f"  (none: stay at the accepting node forever, keeping {hold})")
         lines.append(f"cost: {self.cost:g}")
+        if self.avoid_margin is not None:
+            lines.append(f"avoided: letters that end every run (dead end), or whose new "
+                         f"obligations cost more than a detour ({self.avoid_margin:.2f}); "
+                         "(+Δ): cost to go added by entering the letter")
         return "\n".join(lines)
 
 
@@ -127,6 +153,10 @@ def _cube_text(pos: int, neg: int, props: Sequence[str]) -> str:
     """A cube as text, positive literals first: ``y & !r``."""
     parts = [cube_to_string((pos, 0), props)] if pos else []
     return " & ".join(parts + ([cube_to_string((0, neg), props)] if neg else [])) or "true"
+
+
+def _bit_indices(mask: int) -> list[int]:
+    return [i for i in range(mask.bit_length()) if mask >> i & 1]
 
 
 def _names(mask: int, props: Sequence[str]) -> str:
@@ -152,16 +182,20 @@ def _adjacency(graph: GBGraph) -> _Adjacency:
     return _Adjacency(graph)
 
 
-def _dijkstra(adj: _Adjacency, w: list[float], source: int, allowed: np.ndarray):
-    """Shortest paths by (cost, steps) from ``source`` over finite edges inside ``allowed``.
+def _dijkstra(adj: _Adjacency, w: list[float], source: int | Sequence[int],
+              allowed: np.ndarray):
+    """Shortest paths by (cost, steps) from ``source`` (one node, or the nearest of
+    several) over finite edges inside ``allowed``.
 
     Returns:
         ``(dist, steps, pred)``: per node cost, step count and last edge (-1).
     """
     n = len(adj.out)
     dist, steps, pred = [np.inf] * n, [0] * n, [-1] * n
-    dist[source] = 0.0
-    heap = [(0.0, 0, source)]
+    sources = [source] if isinstance(source, int | np.integer) else list(source)
+    for u in sources:
+        dist[int(u)] = 0.0
+    heap = [(0.0, 0, int(u)) for u in sources]
     while heap:
         c, k, u = heapq.heappop(heap)
         if (c, k) > (dist[u], steps[u]):
@@ -196,21 +230,51 @@ def _avoid(graph: GBGraph, node: int) -> int:
     return int(graph.loop_neg[node]) & int(graph.node_fatal[node])
 
 
+def _leave_costs(graph: GBGraph, node: int, target: int, togo: np.ndarray
+                 ) -> list[tuple[int, float]]:
+    """``(p, Δ)`` for each proposition ``p`` whose letter ``{p}`` leaves ``node``'s
+    self-loop (no self-loop of its state allows it) and is not ``target``: Δ is the
+    least cost to go over the G_B edges ``{p}`` enables, less ``togo[node]``."""
+    b = graph.automaton
+    state = int(graph.node_state[node])
+    loops = [e for e in b.out_edges(state) if e.dst == state]
+    lo, hi = int(graph.out_ptr[node]), int(graph.out_ptr[node + 1])
+    out = []
+    for p in _bit_indices(int(graph.loop_neg[node]) & ~target):
+        letter = 1 << p
+        if any(e.enabled(letter) for e in loops):
+            continue  # another self-loop allows it: the automaton stays where it is
+        after = [togo[graph.edge_dst[e]] for e in range(lo, hi)
+                 if (letter & graph.edge_pos[e]) == graph.edge_pos[e]
+                 and letter & graph.edge_neg[e] == 0]
+        out.append((p, float(min(after, default=np.inf) - togo[node])))
+    return out
+
+
 def _lasso_plan(graph: GBGraph, node: int, prefix: Sequence[int], cycle: Sequence[int],
-                cost: float) -> Plan:
-    """Turn edge lists into a :class:`Plan`."""
+                cost: float, origin: int = 0, togo: np.ndarray | None = None,
+                margin: float | None = None, strict: int = 0) -> Plan:
+    """Turn edge lists into a :class:`Plan` (see :func:`best_lasso` for ``togo``/``margin``)."""
 
     def step(e: int) -> PlanStep:
         s, target = int(graph.edge_src[e]), int(graph.edge_pos[e])
         # Under `exclusive` a positive literal implies every other proposition false.
         neg = 0 if graph.exclusive and target else int(graph.edge_neg[e])
+        avoid = _avoid(graph, s) & ~target  # entering the target ends the step
+        leave: list[tuple[int, float]] = []
+        if togo is not None:
+            leave = _leave_costs(graph, s, target, togo)
+            for p, delta in leave:
+                if delta == np.inf or delta > margin or (strict >> p & 1 and delta >= 0):
+                    avoid |= 1 << p
         return PlanStep(
             target_pos=target,
             target_neg=neg,
-            avoid=_avoid(graph, s) & ~target,  # entering the target ends the step
+            avoid=avoid,
             stay=int(graph.loop_pos[s]),
             kind="jump" if graph.edge_jump[e] else "reach",
             node=int(graph.edge_dst[e]),
+            leave_costs=tuple(leave),
         )
 
     hold = not cycle
@@ -223,29 +287,20 @@ def _lasso_plan(graph: GBGraph, node: int, prefix: Sequence[int], cycle: Sequenc
         # (fatal or not) leaves the accepting node, so the hold avoids them all.
         hold_avoid=int(graph.loop_neg[node]) if hold else 0,
         hold_stay=int(graph.loop_pos[node]) if hold else 0,
+        start=int(origin),
+        avoid_margin=margin,
     )
 
 
-def best_lasso(graph: GBGraph, edge_w: np.ndarray, hold_w: np.ndarray,
-               omega: float = 5.0, start: int = 0) -> Plan | None:
-    """The least-cost accepting lasso of G_B, or None if every lasso costs ∞.
-
-    Args:
-        graph: the graph.
-        edge_w: float ``[E]`` edge weights; hold_w: float ``[N]`` hold weights.
-        omega: weight of the cycle in the cost ``w(p) + ω·w(q)``.
-        start: the node the prefix starts from (0: the initial node; another
-            node to replan the rest of a lasso).
-    """
+def _cycles(graph: GBGraph, edge_w: np.ndarray, hold_w: np.ndarray
+            ) -> dict[int, tuple[tuple[float, int], list[int]]]:
+    """The cheapest cycle of each accepting node: ``{a: ((cost, steps), edges)}`` (the
+    empty cycle is the node's hold); only nodes with a finite cycle."""
     adj = _adjacency(graph)
     w, src = edge_w.tolist(), adj.src
-    everywhere = np.ones(graph.n_nodes, bool)
-    dist0, steps0, pred0 = _dijkstra(adj, w, start, everywhere)
     comp = _components(adj, np.isfinite(edge_w).tolist())
-    best, best_key = None, None
+    out = {}
     for a in np.flatnonzero(graph.accepting).tolist():
-        if dist0[a] == np.inf:
-            continue
         cyc_key, cyc = (float(hold_w[a]), 0), []
         inside = comp == comp[a]
         if inside.sum() > 1:
@@ -256,14 +311,77 @@ def best_lasso(graph: GBGraph, edge_w: np.ndarray, hold_w: np.ndarray,
                     key = (dist[u] + w[e], steps[u] + 1)
                     if key < cyc_key:
                         cyc_key, cyc = key, _path(pred, src, u) + [e]
-        if cyc_key[0] == np.inf:
+        if cyc_key[0] < np.inf:
+            out[a] = (cyc_key, cyc)
+    return out
+
+
+def best_lasso(graph: GBGraph, edge_w: np.ndarray, hold_w: np.ndarray,
+               omega: float = 5.0, start: int | Sequence[int] = 0,
+               avoid_margin: float | None = None, avoid_strict: int = 0) -> Plan | None:
+    """The least-cost accepting lasso of G_B, or None if every lasso costs ∞.
+
+    Args:
+        graph: the graph.
+        edge_w: float ``[E]`` edge weights; hold_w: float ``[N]`` hold weights.
+        omega: weight of the cycle in the cost ``w(p) + ω·w(q)``.
+        start: the node the prefix starts from (0: the initial node; another
+            node to replan the rest of a lasso), or several: the cheapest of them.
+        avoid_margin: None: a step avoids the self-loop's negative literals whose
+            letter ends every run (fatal). A number: it also avoids each letter that
+            leaves the self-loop into a state whose cost to go (:func:`cost_to_go`)
+            exceeds the current one by more than ``avoid_margin`` (the estimated
+            cost of a detour around it), and lets the others be entered (harmless
+            or cheaper); the steps record the differences (``leave_costs``).
+        avoid_strict: with a margin, letters (bit mask) avoided whenever entering them
+            adds any cost (Δ ≥ 0): an executing agent passes the letters that already
+            took an episode off its plan, so that a cheap-looking letter on the way
+            cannot trap it in a loop of entering it again and again.
+    """
+    adj = _adjacency(graph)
+    w, src = edge_w.tolist(), adj.src
+    dist0, steps0, pred0 = _dijkstra(adj, w, start, np.ones(graph.n_nodes, bool))
+    best, best_key = None, None
+    for a, (cyc_key, cyc) in _cycles(graph, edge_w, hold_w).items():
+        if dist0[a] == np.inf:
             continue
         key = (dist0[a] + omega * cyc_key[0], steps0[a] + cyc_key[1], a)
         if best_key is None or key < best_key:
             best_key, best = key, (a, _path(pred0, src, a), cyc)
     if best is None:
         return None
-    return _lasso_plan(graph, best[0], best[1], best[2], best_key[0])
+    a, prefix, cycle = best
+    origin = src[prefix[0]] if prefix else a
+    togo = None if avoid_margin is None else cost_to_go(graph, edge_w, hold_w, omega)
+    return _lasso_plan(graph, a, prefix, cycle, best_key[0], origin, togo, avoid_margin,
+                       avoid_strict)
+
+
+def cost_to_go(graph: GBGraph, edge_w: np.ndarray, hold_w: np.ndarray,
+               omega: float = 5.0) -> np.ndarray:
+    """float64 ``[N]``: the cost of the cheapest accepting lasso from each node (∞: none).
+
+    One backward Dijkstra from every accepting node, started at ω times the cost of
+    its cheapest cycle.
+    """
+    adj = _adjacency(graph)
+    dist = np.full(graph.n_nodes, np.inf)
+    heap = []
+    for a, ((c, _), _) in _cycles(graph, edge_w, hold_w).items():
+        dist[a] = omega * c
+        heap.append((dist[a], a))
+    heapq.heapify(heap)
+    w = edge_w.tolist()
+    while heap:
+        c, v = heapq.heappop(heap)
+        if c > dist[v]:
+            continue
+        for e in adj.into[v]:
+            u = adj.src[e]
+            if w[e] < np.inf and c + w[e] < dist[u]:
+                dist[u] = c + w[e]
+                heapq.heappush(heap, (dist[u], u))
+    return dist
 
 
 def _simple_paths(adj: _Adjacency, finite: list[bool], src: int, target: int) -> list[tuple]:
@@ -324,18 +442,32 @@ def random_lasso(graph: GBGraph, edge_w: np.ndarray, hold_w: np.ndarray, omega: 
     cycle = cycles[int(rng.integers(len(cycles)))]
     cost = edge_w[list(prefix)].sum() + omega * (
         edge_w[list(cycle)].sum() if cycle else hold_w[a])
-    return _lasso_plan(graph, a, prefix, cycle, cost)
+    return _lasso_plan(graph, a, prefix, cycle, cost, start)
+
+
+def _first_letter_nodes(graph: GBGraph) -> list[int]:
+    """Current-state nodes of the states one letter after the initial state."""
+    b = graph.automaton
+    after = {e.dst for e in b.out_edges(b.init)}
+    return [int(graph.state_node[q]) for q in sorted(after) if graph.state_node[q] >= 0]
 
 
 @lru_cache(maxsize=128)
-def _prepare(spec: Spec, props: tuple[str, ...] | None, exclusive: bool) -> GBGraph:
-    """Parse, check, translate and convert once per (spec, props, exclusive)."""
+def _prepare(spec: Spec, props: tuple[str, ...] | None, exclusive: bool,
+             every_state: bool = False) -> GBGraph:
+    """Parse, check, translate and convert once per (spec, props, exclusive, every_state).
+
+    With ``every_state`` the task is executable when a lasso starts at the initial
+    node or at the state after some first letter (an agent that reads the initial
+    state's label first, then plans from where the automaton is).
+    """
     b = task_automaton(spec, props)
     text = describe(spec)
     if is_empty(b):
         raise UnsatisfiableError(f"{text} is unsatisfiable: no behaviour satisfies it")
-    graph = build_graph(b, exclusive=exclusive)
-    if best_lasso(graph, *weights(graph)) is None:
+    graph = build_graph(b, exclusive=exclusive, every_state=every_state)
+    starts = [0] + (_first_letter_nodes(graph) if every_state else [])
+    if best_lasso(graph, *weights(graph), start=starts) is None:
         single = Buchi(b.props, b.n_states, b.init, b.accepting,
                        tuple(e for e in b.edges if e.pos.bit_count() <= 1))
         if exclusive and is_empty(single):
@@ -359,6 +491,10 @@ class Planner:
             Must contain every proposition of the formula or automaton.
         exclusive: at most one proposition holds at a time (zones, rooms).
         omega: weight ω of the cycle in the lasso cost ``w(p) + ω·w(q)``.
+        every_state: build G_B with a current-state node for every automaton state
+            (:func:`~planner.planning.graph.build_graph`), so that :meth:`start_nodes`
+            can plan from wherever the automaton really is; the task is then refused
+            only if no first letter leaves it executable.
 
     Raises:
         LTLSyntaxError: the formula does not parse.
@@ -367,17 +503,36 @@ class Planner:
     """
 
     def __init__(self, formula: Spec, props: Sequence[str] | None = None, *,
-                 exclusive: bool = False, omega: float = 5.0) -> None:
-        self.graph = _prepare(formula, None if props is None else tuple(props), exclusive)
+                 exclusive: bool = False, omega: float = 5.0, every_state: bool = False
+                 ) -> None:
+        self.graph = _prepare(formula, None if props is None else tuple(props), exclusive,
+                              every_state)
         self.props = self.graph.props
         self.omega = float(omega)
+        self.every_state = bool(every_state)
+
+    def start_nodes(self, states: Sequence[int], letter: int) -> list[int]:
+        """The nodes to plan from when the automaton is in ``states`` (its states after
+        the letters seen so far) and the current letter is ``letter`` (int mask): the
+        current-state node of each state, and every node of those states whose label
+        holds on ``letter`` (the agent stands in it). Needs ``every_state=True``."""
+        if not self.every_state:
+            raise ValueError("start_nodes needs a Planner built with every_state=True")
+        g = self.graph
+        ok = np.zeros(g.automaton.n_states, bool)
+        ok[list(states)] = True
+        cube = ((letter & g.node_pos) == g.node_pos) & ((letter & g.node_neg) == 0)
+        labelled = np.flatnonzero(ok[g.node_state] & g.node_labelled & cube)
+        current = [int(g.state_node[q]) for q in states if g.state_node[q] >= 0]
+        return sorted(set(current) | set(labelled.tolist()))
 
     def weights(self, values: Values | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Edge and hold weights ``([E], [N])``, see :func:`planner.planning.graph.weights`."""
         return weights(self.graph, values)
 
     def plan(self, values: Values | None = None, *, random_path: bool = False,
-             rng: np.random.Generator | int | None = None, start: int = 0) -> Plan:
+             rng: np.random.Generator | int | None = None, start: int | Sequence[int] = 0,
+             avoid_margin: float | None = None, avoid_strict: int = 0) -> Plan:
         """The least-cost accepting lasso (or a random one) under ``values``.
 
         Args:
@@ -386,19 +541,26 @@ class Planner:
             random_path: pick a random finite-weight lasso instead (App. F.3).
             rng: generator or seed for ``random_path``.
             start: G_B node to plan from (``PlanStep.node`` of the last step
-                done, to replan the rest of a task); 0 is the initial node.
+                done, to replan the rest of a task); 0 is the initial node. Several
+                nodes (:meth:`start_nodes`): the cheapest lasso from any of them
+                (a random path starts at the first).
+            avoid_margin: avoid letters whose new obligations cost more than this
+                (see :func:`best_lasso`); None: only letters that end every run.
+            avoid_strict: see :func:`best_lasso`.
 
         Raises:
             NoExecutablePlanError: no finite lasso starts at ``start``.
         """
-        if not 0 <= start < self.graph.n_nodes:
+        starts = [start] if isinstance(start, int | np.integer) else [int(u) for u in start]
+        if not starts or not all(0 <= u < self.graph.n_nodes for u in starts):
             raise ValueError(f"start must be a node of G_B (0..{self.graph.n_nodes - 1})")
         edge_w, hold_w = self.weights(values)
         if random_path:
             found = random_lasso(self.graph, edge_w, hold_w, self.omega,
-                                 np.random.default_rng(rng), start)
+                                 np.random.default_rng(rng), starts[0])
         else:
-            found = best_lasso(self.graph, edge_w, hold_w, self.omega, start)
+            found = best_lasso(self.graph, edge_w, hold_w, self.omega, starts, avoid_margin,
+                               avoid_strict)
         if found is None:  # finiteness does not depend on the values: only for start > 0
             raise NoExecutablePlanError(f"no executable plan from node {start}")
         return found

@@ -39,6 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from gcrl_ltl import agent_envs, plan_arrays
+from gcrl_ltl import execution as execution_mod
 from gcrl_ltl.reach_avoid import reach_avoid
 from gcrl_ltl.values import (
     GoalValueSpec,
@@ -146,6 +147,7 @@ class LTLAgent:
         self.goal_value_spec = goal_value_spec or GoalValueSpec()
         self._table = jax.jit(self._values_table)
         self._chunks: dict[int, Any] = {}
+        self._segments: dict[int, Any] = {}
 
     @classmethod
     def load(cls, name_or_path: str, **env_overrides: Any) -> LTLAgent:
@@ -234,6 +236,13 @@ class LTLAgent:
         self._chunks[length] = run
         return run
 
+    def _segment_fn(self, timeout: int):
+        """The jitted tracked rollout (:func:`gcrl_ltl.execution.make_segment`)."""
+        if timeout not in self._segments:
+            self._segments[timeout] = execution_mod.make_segment(self, timeout,
+                                                             self.setup.exclusive)
+        return self._segments[timeout]
+
     def run(self, formula: str, episodes: int = 1000, seed: int = 0, **kwargs: Any) -> RunResult:
         """Run ``episodes`` episodes of one formula; see :meth:`run_tasks`."""
         return self.run_tasks([formula] * episodes, seed=seed, **kwargs)
@@ -242,7 +251,8 @@ class LTLAgent:
                   sigma: float | None = None, replan_every: int | None = None,
                   random_path: bool = False, initial_state: Any = None,
                   replan_on_progress: bool = False, batch_size: int = 4096,
-                  progress: bool | None = None) -> RunResult:
+                  progress: bool | None = None, execution: str = "tracked",
+                  avoid_margin: float | None = None) -> RunResult:
         """Run one episode per formula, in batches of at most ``batch_size`` episodes.
 
         Memory does not grow with N beyond the per-episode scalars: each batch is
@@ -266,20 +276,37 @@ class LTLAgent:
                 default ``N`` fresh resets. Given, the episodes run as one batch.
             batch_size: episodes per batch.
             progress: a progress bar over batches (default: when there are several).
+            execution: ``"tracked"`` (default): plan from the automaton's state after
+                the initial label, follow the automaton during the rollout and replan
+                an episode as soon as it leaves its plan, avoid letters whose new
+                obligations cost more than a detour, hold inside a plan's hold region
+                (:mod:`gcrl_ltl.execution`); ``"plan"``: the behaviour before (plan at
+                the initial node, follow the plan's steps, avoid only fatal letters).
+            avoid_margin: detour cost for ``"tracked"`` (default ``-2 log σ``,
+                :func:`gcrl_ltl.execution.default_margin`).
 
         Raises:
             planner errors (:class:`planner.search.PlanningError`,
-            :class:`planner.ltl.LTLSyntaxError`) before anything runs.
+            :class:`planner.ltl.LTLSyntaxError`) before anything runs; with
+            ``"tracked"``, :class:`planner.errors.NoExecutablePlanError` also for an
+            initial state that already violates a task or leaves no executable plan.
         """
         formulas = tuple(formulas)
         if not formulas:
             raise ValueError("no episodes to run (formulas is empty)")
         if batch_size < 1:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        if execution not in ("tracked", "plan"):
+            raise ValueError(f"execution must be 'tracked' or 'plan', got {execution!r}")
         for f in set(formulas):  # parse/translate/check every formula up front
-            self.planner(f)
+            if execution == "tracked":
+                execution_mod.tracked_planner(f, self.props, self.setup.exclusive,
+                                              self.setup.omega)
+            else:
+                self.planner(f)
         options = dict(timeout=timeout, sigma=sigma, replan_every=replan_every,
-                       random_path=random_path, replan_on_progress=replan_on_progress)
+                       random_path=random_path, replan_on_progress=replan_on_progress,
+                       execution=execution, avoid_margin=avoid_margin)
         n = len(formulas)
         if initial_state is not None or n <= batch_size:
             keys = None if initial_state is not None else jax.random.split(
@@ -309,7 +336,8 @@ class LTLAgent:
     def _run_batch(self, formulas: tuple[str, ...], seed: int, keys: Any, initial_state: Any,
                    rng: np.random.Generator, rollout_stream: int, *, timeout: int | None,
                    sigma: float | None, replan_every: int | None, random_path: bool,
-                   replan_on_progress: bool) -> RunResult:
+                   replan_on_progress: bool, execution: str = "plan",
+                   avoid_margin: float | None = None) -> RunResult:
         """One batch of :meth:`run_tasks`: reset (``keys``) or ``initial_state``, plan,
         roll out (PRNG stream ``rollout_stream`` of ``seed``), judge.
 
@@ -322,6 +350,15 @@ class LTLAgent:
         else:
             state = initial_state
         layouts = {k: np.asarray(v) for k, v in self.setup.layout(state).items()}
+        key = jax.random.fold_in(jax.random.PRNGKey(seed), rollout_stream)
+        if execution == "tracked":
+            margin = (execution_mod.default_margin(float(sigma)) if avoid_margin is None
+                      else float(avoid_margin))
+            traces, positions, plans, _ = execution_mod.rollout(
+                self, formulas, state, timeout=timeout, sigma=float(sigma),
+                replan_every=replan_every, replan_on_progress=replan_on_progress,
+                random_path=random_path, rng=rng, key=key, margin=margin)
+            return self._judge(formulas, traces, positions, plans, layouts, seed)
         plans = self.make_plans(formulas, state.obs, random_path=random_path, rng=rng)
         arrays = plan_arrays.stack(plans)
         ptr = jnp.zeros(n, jnp.int32)
@@ -329,7 +366,6 @@ class LTLAgent:
         every = int(replan_every) if replan_every else (1 if replan_on_progress else timeout)
         chunk = min(every, timeout)
         labels_parts, xy_parts, done = [], [], 0
-        key = jax.random.fold_in(jax.random.PRNGKey(seed), rollout_stream)
         while done < timeout:
             length = min(chunk, timeout - done)
             key, sub = jax.random.split(key)
@@ -358,7 +394,7 @@ class LTLAgent:
         Returns the plans, their arrays, the pointers and the node each plan starts from.
         """
         ptr = np.asarray(ptr)
-        sources = _source_nodes(arrays, ptr, plan_starts)
+        sources = plan_arrays.source_nodes(arrays, ptr, plan_starts)
         new = self.make_plans(formulas, state.obs, random_path=random_path, rng=rng,
                               start_nodes=sources, only=only)
         kept = np.array([p is None for p in new])
@@ -385,17 +421,3 @@ class LTLAgent:
 @functools.lru_cache(maxsize=256)
 def _monitor(formula: str, props: tuple[str, ...]) -> Monitor | ConjunctionMonitor:
     return monitor_for(formula, props)
-
-
-def _source_nodes(arrays: plan_arrays.PlanArrays, ptr: np.ndarray,
-                  plan_starts: np.ndarray) -> np.ndarray:
-    """The planner node each episode is at: the node reached by the step before ``ptr``.
-
-    ``plan_starts[i]`` (where episode ``i``'s plan started: 0, or the node it was
-    last replanned from) when no step of the plan is done; a plan whose cycle
-    starts where the plan starts (empty prefix) returns to that node, so
-    ``ptr == 0`` always means the plan's start.
-    """
-    node = np.asarray(arrays.node)
-    rows = np.arange(len(ptr))
-    return np.where(ptr == 0, plan_starts, node[rows, np.maximum(ptr - 1, 0)])

@@ -42,11 +42,13 @@ class Decision(NamedTuple):
         goal_action: int32 ``t``, the (possibly blocked) goal-reaching action.
         safe_action: int32 ``s``, the action that moves away from the danger.
         avoiding: bool, True when the danger rule fired (``V(s, g_k) ≥ σ``).
+        holding: bool, the agent holds inside its stay region (``hold``, no danger).
     """
 
     goal_action: jax.Array
     safe_action: jax.Array
     avoiding: jax.Array
+    holding: jax.Array | bool = False
 
 
 def mask_to_bool(mask: jax.Array, num_props: int) -> jax.Array:
@@ -63,8 +65,10 @@ def reach_avoid(
     stay: jax.Array,
     sigma: float | jax.Array,
     rng: jax.Array | None = None,
-    temperature: float = 0.0,
+    temperature: float | jax.Array = 0.0,
     danger_from_q: bool = False,
+    hold: jax.Array | bool = False,
+    explore: jax.Array | None = None,
 ) -> Decision:
     """Fig. 5 for one state.
 
@@ -86,6 +90,12 @@ def reach_avoid(
             value of the greedy policy the agent executes) instead of the critic
             ``V(s, g_k)`` of the stochastic training policy, which can sit below σ
             right next to ``g_k``.
+        hold: the agent is inside its stay region ``stay`` and the plan wants it to
+            remain there (see the module docstring); False: Fig. 5 as before.
+        explore: bool; where True, the goal action too is drawn from
+            ``softmax(score / temperature)`` (and the blocked one from the actions
+            other than ``d``): an executing agent whose detours keep failing breaks
+            out of the deterministic loop. Needs ``rng``.
 
     Returns:
         The :class:`Decision`.
@@ -124,9 +134,22 @@ def reach_avoid(
     blocked_actions = jnp.where(blocked_actions.all(), jnp.arange(num_actions) == dangerous,
                                 blocked_actions)
     blocked = jnp.where(blocked_actions, -big, score)
-    if temperature > 0 and rng is not None:
-        around = jax.random.categorical(rng, blocked / temperature)
+    if isinstance(temperature, float | int):
+        if temperature > 0 and rng is not None:
+            around = jax.random.categorical(rng, blocked / temperature)
+        else:
+            around = jnp.argmax(blocked)
+    else:  # a traced temperature (per episode)
+        drawn = jax.random.categorical(rng, blocked / jnp.maximum(temperature, 1e-6))
+        around = jnp.where(temperature > 0, drawn, jnp.argmax(blocked))
+    if explore is not None:  # draw the goal action too (a random walk out of a loop)
+        k1, k2 = jax.random.split(rng)
+        t = jnp.maximum(jnp.asarray(temperature, jnp.float32), 1e-6)
+        around = jnp.where(explore, jax.random.categorical(k1, blocked / t), around)
+        free = jnp.where(explore, jax.random.categorical(k2, score / t), jnp.argmax(score))
     else:
-        around = jnp.argmax(blocked)
-    goal_action = jnp.where(avoiding, around, jnp.argmax(score))
-    return Decision(goal_action.astype(jnp.int32), safe.astype(jnp.int32), avoiding)
+        free = jnp.argmax(score)
+    holding = jnp.asarray(hold) & stay_b.any() & ~avoiding
+    goal_action = jnp.where(avoiding, around,
+                            jnp.where(holding, jnp.argmax(stay_score), free))
+    return Decision(goal_action.astype(jnp.int32), safe.astype(jnp.int32), avoiding, holding)

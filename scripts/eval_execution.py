@@ -1,0 +1,138 @@
+"""Executing plans robustly (issue 9): tracked execution next to the behaviour before.
+
+    python scripts/eval_execution.py [--env letters zones] [--episodes 1000]
+                                     [--zone-episodes 100] [--seed 0]
+
+Every task kind runs twice on the same layouts and formulas: ``tracked`` (follow
+the automaton, replan when it leaves the plan, avoid costly letters, hold inside
+a plan's hold region; the default of ``LTLAgent.run_tasks``) and ``plan`` (the
+behaviour before, ``execution="plan"``). Columns: success rate; mean steps of
+the successful episodes, and of the episodes both executions solve (``both``);
+for ω-tasks the accepting visits per episode (rounds), and for ``FG a`` the
+exits from the held zone after first entering it and the final stretch inside
+it (steps at the end of the episode spent inside without a break).
+
+LetterWorld: ``((p | q | r) -> F(s & F(t & F u))) U (v & F w)`` over 8 distinct
+random letters per episode, and every family of the ``paper`` suite. ZoneEnv:
+``FG a`` and ``GF a & GF b`` (1000 steps), and the three finite Table 1 families.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import jax
+import numpy as np
+
+from gcrl_ltl.agent import LTLAgent
+from gcrl_ltl.suites import family_success
+from gcrl_ltl.tasks import FAMILIES, pattern_sampler, sample_tasks
+
+IMPLICATION = "(({p} | {q} | {r}) -> F({s} & F({t} & F {u}))) U ({v} & F {w})"
+EXECUTIONS = ("plan", "tracked")
+
+
+def implication_tasks(n: int, props: tuple[str, ...], seed: int) -> list[str]:
+    """``n`` implication-inside-until tasks over distinct random letters."""
+    rng = np.random.default_rng(seed)
+    return [pattern_sampler(rng, props, IMPLICATION) for _ in range(n)]
+
+
+def held_zone_stats(traces: np.ndarray, goal: np.ndarray) -> tuple[float, float]:
+    """Mean exits from the held proposition after first entering it, and mean final
+    stretch inside it (``traces`` bool ``[N, T + 1, P]``, ``goal`` int ``[N]``)."""
+    inside = traces[np.arange(len(goal)), :, goal]  # [N, T + 1]
+    exits, final = [], []
+    for x in inside:
+        first = int(np.argmax(x)) if x.any() else len(x)
+        exits.append(int(np.sum(x[first:-1] & ~x[first + 1:])))
+        out = np.flatnonzero(~x)
+        final.append(len(x) - 1 - int(out[-1]) if out.size else len(x))
+    return float(np.mean(exits)), float(np.mean(final))
+
+
+def row(env: str, task: str, execution: str, n: int, success: np.ndarray, steps: np.ndarray,
+        both: np.ndarray, extra: str = "", seconds: float = 0.0) -> str:
+    ok = steps[success]
+    mean = f"{ok.mean():8.1f}" if ok.size else f"{'-':>8}"
+    mean_both = f"{steps[both].mean():8.1f}" if both.any() else f"{'-':>8}"
+    return (f"{env:<8} {task:<34} {execution:<8} {n:>6d} {success.mean():>8.3f} {mean} "
+            f"{mean_both} {extra:<28} {seconds:>7.1f}")
+
+
+HEADER = (f"{'env':<8} {'task':<34} {'exec':<8} {'eps':>6} {'success':>8} {'steps':>8} "
+          f"{'both':>8} {'ω: rounds / exits / final':<28} {'seconds':>7}")
+
+
+def compare(agent: LTLAgent, env: str, task: str, formulas: list[str], seed: int,
+            timeout: int | None, family=None, omega: str | None = None) -> None:
+    """Run both executions on the same episodes and print a row for each."""
+    results, seconds = {}, {}
+    for execution in EXECUTIONS:
+        start = time.perf_counter()
+        results[execution] = agent.run_tasks(formulas, seed=seed, timeout=timeout,
+                                             execution=execution, progress=False)
+        seconds[execution] = time.perf_counter() - start
+    success = {e: (family_success(family, r)[0] if family is not None else r.success)
+               for e, r in results.items()}
+    both = np.logical_and(*success.values())
+    for execution, r in results.items():
+        extra = ""
+        if omega == "rounds":
+            extra = f"{r.accepting_visits.mean():.2f} rounds"
+        elif omega == "hold":
+            goal = np.array([agent.props.index(f.split("(")[-1].rstrip(")")) for f in formulas])
+            exits, final = held_zone_stats(r.traces, goal)
+            extra = f"{exits:.2f} exits / {final:.0f} final"
+        print(row(env, task, execution, len(formulas), success[execution], r.steps, both,
+                  extra, seconds[execution]), flush=True)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", nargs="+", default=["letters", "zones"],
+                        choices=["letters", "zones"])
+    parser.add_argument("--episodes", type=int, default=1000, help="LetterWorld episodes")
+    parser.add_argument("--zone-episodes", type=int, default=100, help="ZoneEnv episodes")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--families", nargs="*", help="only these task kinds (names below)")
+    args = parser.parse_args()
+    if args.episodes < 1 or args.zone_episodes < 1:
+        parser.error("--episodes and --zone-episodes must be >= 1")
+    print(f"# seed {args.seed}, device {jax.devices()[0]}, episodes: letters "
+          f"{args.episodes}, zones {args.zone_episodes}")
+    print(HEADER)
+    wanted = set(args.families or [])
+
+    def chosen(name: str) -> bool:
+        return not wanted or name in wanted
+
+    if "letters" in args.env:
+        agent = LTLAgent.load("letters")
+        n = args.episodes
+        if chosen("implication_until"):
+            compare(agent, "letters", "implication_until",
+                    implication_tasks(n, agent.props, args.seed), args.seed, 75)
+        for fam in ("partially_ordered", "depth_15", "conjunctions_12", "avoidance"):
+            if chosen(fam):
+                compare(agent, "letters", fam, sample_tasks(fam, n, agent.props, args.seed),
+                        args.seed, FAMILIES[fam].timeout, FAMILIES[fam])
+    if "zones" in args.env:
+        agent = LTLAgent.load("zones")
+        n, props = args.zone_episodes, agent.props
+        if chosen("fg"):
+            compare(agent, "zones", "FG a", [f"F(G({props[i % 4]}))" for i in range(n)],
+                    args.seed, 1000, omega="hold")
+        if chosen("gf"):
+            pairs = [(props[i % 4], props[(i + 1 + i // 4) % 4]) for i in range(n)]
+            gf = [f"GF {p} & GF {q}" for p, q in pairs if p != q]
+            compare(agent, "zones", "GF a & GF b", gf, args.seed, 1000, omega="rounds")
+        for fam in ("zones_avoidance", "zones_avoid_more", "zones_chaining"):
+            if chosen(fam):
+                compare(agent, "zones", fam, sample_tasks(fam, n, props, args.seed), args.seed,
+                        FAMILIES[fam].timeout, FAMILIES[fam])
+
+
+if __name__ == "__main__":
+    main()

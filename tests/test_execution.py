@@ -1,0 +1,148 @@
+"""Tracked execution (issue 9): the automaton's subset construction, planning from the real
+state, costly letters avoided, holding, and the initial-state rule (issue 12)."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from gcrl_ltl import execution, plan_arrays
+from gcrl_ltl.reach_avoid import reach_avoid
+from planner.errors import NoExecutablePlanError
+from planner.planning.search import Planner, cost_to_go
+from planner.planning.tracking import tracker
+
+PROPS = ("a", "b", "c", "d", "e", "f", "g", "h")
+IMPLICATION = "((a | b | c) -> F(d & F(e & F f))) U (g & F h)"
+A, B, C = 1, 2, 4
+
+
+def _letter(*names):
+    return sum(1 << PROPS.index(n) for n in names)
+
+
+def test_tracker_follows_the_automaton_and_dies_on_a_fatal_letter():
+    p = Planner("F a & G !b", PROPS, exclusive=True, every_state=True)
+    t = tracker(p.graph.automaton, exclusive=True)
+    assert t.next.shape[1] == len(PROPS) + 1 and not t.states[t.dead].any()
+    assert t.run(np.array([0, _letter("c")])) == 0  # nothing happened
+    after_a = t.run(np.array([0, _letter("a")]))
+    assert after_a not in (0, t.dead)
+    assert t.run(np.array([_letter("a"), _letter("b")])) == t.dead
+    assert t.step(t.dead, 0) == t.dead
+
+
+def test_letter_columns_agree_with_the_tracker():
+    t = tracker(Planner("F a", PROPS, exclusive=True).graph.automaton, exclusive=True)
+    letters = np.array([0, 1, 2, 4, 128, 6])
+    cols = np.asarray(execution.letter_column(jnp.asarray(letters, jnp.int32), True))
+    assert cols.tolist() == [t.column(int(x)) for x in letters] == [0, 1, 2, 3, 8, 2]
+
+
+def test_stepping_on_an_obligation_letter_costs_and_is_avoided():
+    p = Planner(IMPLICATION, PROPS, exclusive=True, every_state=True)
+    plan = p.plan(avoid_margin=0.5)  # uniform values: every move costs 1
+    first = plan.prefix[0]
+    assert first.target_pos == _letter("g")
+    costs = dict(first.leave_costs)
+    assert costs[0] == costs[1] == costs[2] == pytest.approx(3.0)  # d, e, f on top
+    assert first.avoid & (A | B | C) == A | B | C
+    assert "a (+3.00)" in plan.describe()
+    cheap = p.plan(avoid_margin=5.0)  # a detour dearer than three more legs
+    assert cheap.prefix[0].avoid & (A | B | C) == 0 and "allowed: a" in cheap.describe()
+    assert Planner(IMPLICATION, PROPS, exclusive=True).plan().prefix[0].avoid == 0
+
+
+def test_cost_to_go_is_the_best_lasso_cost_from_each_node():
+    p = Planner(IMPLICATION, PROPS, exclusive=True, every_state=True)
+    edge_w, hold_w = p.weights()
+    togo = cost_to_go(p.graph, edge_w, hold_w, p.omega)
+    for node in range(0, p.graph.n_nodes, 3):
+        if np.isfinite(togo[node]):
+            assert p.plan(start=node).cost == pytest.approx(togo[node])
+
+
+def test_planning_from_the_real_state_after_an_unforeseen_letter():
+    p = Planner(IMPLICATION, PROPS, exclusive=True, every_state=True)
+    t = tracker(p.graph.automaton, exclusive=True)
+    row = t.run(np.array([0, _letter("a")]))
+    starts = p.start_nodes(np.flatnonzero(t.states[row]).tolist(), _letter("a"))
+    plan = p.plan(start=starts)
+    targets = [PROPS[s.target_pos.bit_length() - 1] for s in plan.prefix if s.target_pos]
+    assert targets[:3] == ["d", "e", "f"] or "g" in targets[:1] and "d" in targets
+    assert set("defgh") <= set(targets)
+
+
+def test_first_label_decides_which_formulas_are_executable():
+    with pytest.raises(NoExecutablePlanError, match="one step"):
+        Planner("a", PROPS, exclusive=True)  # the initial node alone
+    Planner("a", PROPS, exclusive=True, every_state=True)  # starting on a would do
+    with pytest.raises(NoExecutablePlanError, match="one step"):
+        Planner("X a", PROPS, exclusive=True, every_state=True)
+
+
+def test_initial_rows_refuse_a_start_that_violates_the_task():
+    letters = np.zeros(3, np.int64)
+    with pytest.raises(NoExecutablePlanError, match=r"'G a' is violated by the initial "
+                                                    r"state of 3 of 3 episode\(s\)"):
+        execution.initial_rows(["G a"] * 3, letters, PROPS, True, 5.0)
+    rows = execution.initial_rows(["G a"], np.array([_letter("a")]), PROPS, True, 5.0)
+    assert rows[0] >= 0
+
+
+def test_expected_state_follows_the_plan_pointer():
+    p = Planner("F(a & F b)", PROPS, exclusive=True, every_state=True)
+    plan = p.plan()
+    ns = np.asarray(p.graph.node_state)
+    arrays = plan_arrays.stack([plan] * 3, 8, [ns] * 3)
+    exp = np.asarray(plan_arrays.expected_state(arrays, jnp.asarray([0, 1, 2])))
+    assert exp.tolist() == [ns[plan.start], ns[plan.prefix[0].node], ns[plan.prefix[1].node]]
+    untracked = plan_arrays.stack([plan], 8)
+    assert int(plan_arrays.expected_state(untracked, jnp.asarray([1]))[0]) == -1
+
+
+Q = jnp.array([[0.9, 0.1, 0.2, 0.3], [0.2, 0.8, 0.7, 0.1], [0.1, 0.95, 0.2, 0.3]])
+
+
+def test_holding_inside_the_stay_region_unless_in_danger():
+    v = jnp.asarray([0.99, 0.1, 0.1])
+    args = (Q, v, jnp.int32(A), jnp.int32(0), jnp.int32(0), jnp.int32(A), 0.9)
+    free = reach_avoid(*args)
+    held = reach_avoid(*args, hold=True)
+    assert not bool(free.holding) and not bool(held.avoiding)
+    assert bool(held.holding) and int(held.goal_action) == 0
+    danger = reach_avoid(Q, jnp.asarray([0.99, 0.1, 0.97]), jnp.int32(A), jnp.int32(0),
+                         jnp.int32(C), jnp.int32(A), 0.9, hold=True)
+    assert bool(danger.avoiding) and not bool(danger.holding)  # flee c first
+
+
+@pytest.fixture(scope="module")
+def letters_agent():
+    from gcrl_ltl.agent import LTLAgent
+
+    return LTLAgent.load("letters")
+
+
+def test_one_rule_for_the_initial_state(letters_agent):
+    # LetterWorld starts on an empty cell: `G a` and `a` are decided by the first label,
+    # `X a` needs a letter in exactly one step; `!a` holds from the start.
+    for formula in ("G a", "a"):
+        with pytest.raises(NoExecutablePlanError, match="violated by the initial state of 2 "
+                                                        r"of 2 episode\(s\) \(first label \{\}"):
+            letters_agent.run(formula, episodes=2, timeout=5)
+    with pytest.raises(NoExecutablePlanError, match="one step"):
+        letters_agent.run("X a", episodes=2, timeout=5)
+    r = letters_agent.run("!a", episodes=2, timeout=5)
+    assert r.success.all() and (r.steps == 0).all()
+    legacy = letters_agent.run("G a", episodes=2, timeout=5, execution="plan")
+    assert not legacy.success.any()  # what it did before: accepted, then failed
+
+
+def test_tracking_recovers_where_following_the_plan_fails(letters_agent):
+    rng = np.random.default_rng(0)
+    from gcrl_ltl.tasks import pattern_sampler
+
+    pattern = "(({p} | {q} | {r}) -> F({s} & F({t} & F {u}))) U ({v} & F {w})"
+    tasks = [pattern_sampler(rng, letters_agent.props, pattern) for _ in range(64)]
+    old = letters_agent.run_tasks(tasks, seed=1, timeout=75, execution="plan")
+    new = letters_agent.run_tasks(tasks, seed=1, timeout=75)
+    assert new.success_rate >= 0.95 and new.success_rate > old.success_rate + 0.05
