@@ -123,43 +123,64 @@ def test_captions():
 
 
 # ------------------------------------------------------------------ qpos through position
-def test_recording_position_sends_the_state_of_every_position():
-    """The recording agent's position (unordered io_callback) inside a jitted, vmapped
-    while_loop, as the rollouts call it: every position returned is a key of the sink,
-    holding the qpos of the state it was read from; a clash is flagged."""
-    n, steps = 3, 5
-    sink, clashes = {}, set()
-    position = recording._recording_position(lambda s: s.qpos[:2], sink, clashes)
+def test_recorded_states_are_found_for_every_position():
+    """The recording position (unordered io_callback) inside a jitted, vmapped while_loop,
+    as the rollouts call it, with the step counter the recording env advances: every
+    returned position finds its own state, also where a robot stands still and turns."""
+    n, steps = 3, 6
+    sink = {}
+    position = recording._recording_position(lambda s: s.qpos[:2], sink)
+    # episode 0 stands still and turns from step 3 on: positions repeat, states differ
     velocity = jnp.array([[1.0, 10.0, 0.5], [1.5, -3.0, 0.2], [-2.0, 4.0, 0.1]])
+
+    def advance(q, t):
+        return jnp.where((jnp.arange(n)[:, None] == 0) & (t >= 3),
+                         q + jnp.array([0.0, 0.0, 1.0]), q + velocity)
 
     @jax.jit
     def run(q):
         def body(c):
             q, xy, t = c
-            q = q + velocity
-            return q, xy.at[t].set(jax.vmap(lambda x: position(_QState(x)))(q)), t + 1
+            q = advance(q, t)
+            state = _QState(q, jnp.full(n, t + 1))
+            xy = xy.at[t].set(jax.vmap(position)(state))
+            jax.vmap(position)(state)  # read twice (as a rule may): the same state
+            return q, xy, t + 1
         return jax.lax.while_loop(lambda c: c[2] < steps, body,
                                   (q, jnp.zeros((steps, n, 2)), 0))[1]
 
-    xy = np.asarray(run(jnp.zeros((n, 3))), np.float32)
-    assert len(sink) == n * steps and not clashes
+    xy = np.asarray(run(jnp.zeros((n, 3)))).transpose(1, 0, 2)  # [K, T, 2]
+    qpos = recording._look_up(xy, sink)
+    q = np.zeros((n, 3))
     for t in range(steps):
-        for i in range(n):
-            np.testing.assert_allclose(sink[xy[t, i].tobytes()],
-                                       (t + 1) * np.asarray(velocity[i]), rtol=1e-6)
-    position(_QState(jnp.array([1.0, 10.0, 7.0])))  # the position of (0, 0), another state
-    assert clashes == {xy[0, 0].tobytes()}
+        q = np.asarray(advance(jnp.asarray(q), t))
+        np.testing.assert_allclose(qpos[:, t], q, rtol=1e-6)
+    assert len(set(map(bytes, xy[0, 2:].astype(np.float32)))) == 1  # it did stand still
+    with pytest.raises(recording.RecordingError, match="do not match"):
+        recording._look_up(xy + 1.0, sink)
 
 
+@jax.tree_util.register_pytree_node_class
 class _QState:
-    """A minimal env state: ``pipeline_state.qpos``."""
+    """A minimal env state: ``pipeline_state.qpos`` and the recording counter."""
 
-    def __init__(self, qpos):
-        self.qpos = qpos
+    def __init__(self, qpos, count):
+        self.qpos, self.count = qpos, count
 
     @property
     def pipeline_state(self):
         return self
+
+    @property
+    def info(self):
+        return {recording.COUNT_KEY: self.count}
+
+    def tree_flatten(self):
+        return (self.qpos, self.count), None
+
+    @classmethod
+    def tree_unflatten(cls, aux, children):
+        return cls(*children)
 
 
 # ------------------------------------------------------------------ LetterWorld end to end

@@ -6,11 +6,13 @@ besides the usual :class:`~gcrl_ltl.agent.RunResult`, every step's MuJoCo
 ``qpos`` for envs simulated with MJX, so that :mod:`gcrl_ltl.video` renders the
 very rollout that was judged. The rollout code is not touched: whatever path it
 takes, ``RunResult.positions[i, t]`` is what ``setup.position`` returned for the
-state ``s_t``; the recording agent's ``position`` also hands that state's
-``qpos`` to the host (an unordered ``io_callback``) keyed by the position it
-returns, and :func:`record` looks every recorded position up again (two
-different physics states at bit-identical positions would be ambiguous: the
-recording then fails rather than guess).
+state ``s_t``. The recording agent's ``position`` also hands that state's
+``qpos`` to the host (an unordered ``io_callback``) with a step counter that
+its env and ``act`` advance in ``state.info`` (`COUNT_KEY`; the envs' ``step``
+keeps other ``info`` keys), and :func:`record` finds the state of every
+returned position again: the k-th visit of a position is its k-th count. A
+position whose states do not match its visits fails the recording rather than
+guess (two episodes at bit-identical positions, say).
 
 :func:`track` says, for each step of one recorded episode, which step of its
 plan the agent was pursuing (the pointer rule of :mod:`gcrl_ltl.plan_arrays`
@@ -84,13 +86,15 @@ def record(agent: LTLAgent, formula: str, episodes: int = 1, seed: int = 0,
         RecordingError: a step's physics state did not reach the host, or was ambiguous.
     """
     sim = physics_env(agent.env)
-    sink: dict[bytes, np.ndarray] = {}
-    clashes: set[bytes] = set()
+    sink: dict[bytes, dict[int, np.ndarray]] = {}
     recorder = agent  # an env without physics: nothing more to record
-    if sim is not None:  # a new agent: its position differs, so do its jitted rollouts
-        position = _recording_position(agent.setup.position, sink, clashes)
-        recorder = LTLAgent(dataclasses.replace(agent.setup, position=position), agent.params,
-                            agent.goal_vectors, agent.activation, agent.goal_value_spec)
+    if sim is not None:  # a new agent: its rollouts differ from the agent's jitted ones
+        setup = agent.setup
+        setup = dataclasses.replace(
+            setup, env=_CountingEnv(setup.env), act=_counting_act(setup.act),
+            position=_recording_position(setup.position, sink))
+        recorder = LTLAgent(setup, agent.params, agent.goal_vectors, agent.activation,
+                            agent.goal_value_spec)
     rounds, restore = _count_calls(recorder, "_table")  # one call per planning round
     try:
         result = recorder.run(formula, episodes=episodes, seed=seed, **run_kwargs)
@@ -98,16 +102,7 @@ def record(agent: LTLAgent, formula: str, episodes: int = 1, seed: int = 0,
         restore()
     replanned = bool(run_kwargs.get("replan_every") or run_kwargs.get("replan_on_progress")
                      or rounds[0] > 1)
-    qpos = None
-    if sim is not None:
-        xy = np.ascontiguousarray(result.positions, np.float32)
-        keys = [x.tobytes() for x in xy.reshape(-1, xy.shape[-1])]
-        missing = sum(k not in sink for k in keys)
-        ambiguous = sum(k in clashes for k in keys)
-        if missing or ambiguous:
-            raise RecordingError(f"recording failed: of {len(keys)} steps, {missing} physics "
-                                 f"states did not arrive and {ambiguous} were ambiguous")
-        qpos = np.stack([sink[k] for k in keys]).reshape(*xy.shape[:-1], -1)
+    qpos = None if sim is None else _look_up(result.positions, sink)
     dt = None if sim is None else float(sim.dt)
     return Recording(result, qpos, dt, agent.setup.name, replanned)
 
@@ -116,23 +111,77 @@ class RecordingError(RuntimeError):
     """The physics states of a run could not be recorded."""
 
 
-def _recording_position(position: Any, sink: dict, clashes: set) -> Any:
-    """``position`` that also sends the state's ``qpos`` to ``sink``, keyed by the bytes of
-    the float32 position it returns (``clashes``: keys seen with different states)."""
+COUNT_KEY = "recording_count"
+"""``state.info`` key of the recording agent's step counter (int32)."""
+
+
+def _tick(before: Any, after: Any) -> Any:
+    return after.replace(info={**after.info, COUNT_KEY: before.info[COUNT_KEY] + 1})
+
+
+class _CountingEnv:
+    """The agent's env with a step counter in ``state.info`` (every other attribute is the
+    env's; ``step_continuous`` only where the env has it)."""
+
+    def __init__(self, env: Any) -> None:
+        self.env = env
+        if hasattr(env, "step_continuous"):
+            self.step_continuous = lambda s, a: _tick(s, env.step_continuous(s, a))
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.env, name)
+
+    def reset(self, rng: Any) -> Any:
+        state = self.env.reset(rng)
+        return state.replace(info={**state.info, COUNT_KEY: jnp.zeros((), jnp.int32)})
+
+    def step(self, state: Any, action: Any) -> Any:
+        return _tick(state, self.env.step(state, action))
+
+
+def _counting_act(act: Any) -> Any:
+    """``act`` (a closure over the unwrapped env) that also advances the counter."""
+    return lambda state, decision: _tick(state, act(state, decision))
+
+
+def _recording_position(position: Any, sink: dict) -> Any:
+    """``position`` that also sends the state's counter and ``qpos`` to ``sink``:
+    ``sink[bytes of the float32 position][counter] = qpos``."""
     from jax.experimental import io_callback
 
-    def store(xy, qpos) -> None:
-        key, q = np.asarray(xy, np.float32).tobytes(), np.asarray(qpos, np.float64)
-        old = sink.setdefault(key, q)
-        if old is not q and not np.array_equal(old, q):
-            clashes.add(key)
+    def store(xy, count, qpos) -> None:
+        by_count = sink.setdefault(np.asarray(xy, np.float32).tobytes(), {})
+        by_count[int(count)] = np.asarray(qpos, np.float64)
 
     def recording_position(state):
         xy = position(state).astype(jnp.float32)
-        io_callback(store, None, xy, state.pipeline_state.qpos)
+        io_callback(store, None, xy, state.info[COUNT_KEY], state.pipeline_state.qpos)
         return xy
 
     return recording_position
+
+
+def _look_up(positions: np.ndarray, sink: dict) -> np.ndarray:
+    """float ``[K, T + 1, nq]``: the state of every returned position. The counter grows
+    every step, so the k-th visit of a position (in time) is its k-th smallest count."""
+    xy = np.ascontiguousarray(positions, np.float32)
+    keys = [[x.tobytes() for x in episode] for episode in xy]
+    visits: dict[bytes, int] = {}
+    for episode in keys:
+        for k in episode:
+            visits[k] = visits.get(k, 0) + 1
+    bad = sum(len(sink.get(k, {})) != n for k, n in visits.items())
+    if bad:
+        raise RecordingError(f"recording failed: {bad} of {len(visits)} positions do not "
+                             "match the physics states sent")
+    order = {k: [sink[k][c] for c in sorted(sink[k])] for k in visits}
+    seen: dict[bytes, int] = {}
+    out = []
+    for episode in keys:
+        for k in episode:
+            out.append(order[k][seen.get(k, 0)])
+            seen[k] = seen.get(k, 0) + 1
+    return np.stack(out).reshape(*xy.shape[:-1], -1)
 
 
 def _count_calls(obj: Any, name: str) -> tuple[list[int], Any]:
