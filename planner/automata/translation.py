@@ -24,6 +24,7 @@ from functools import lru_cache
 from planner.automata.buchi import Buchi, Edge, is_empty
 from planner.automata.degen import degeneralizations
 from planner.automata.reduce import merge_bisimilar_tgba, reduce_buchi
+from planner.automata.sequences import sequence_automaton
 from planner.automata.tgba import TGBA, build_tgba
 from planner.automata.vwaa import VWAA, build_vwaa
 from planner.errors import PropositionError
@@ -62,6 +63,9 @@ def translate(formula: str | Formula, props: Sequence[str] | None = None) -> Buc
     if missing:
         raise PropositionError(
             f"propositions of the formula missing from props: {', '.join(missing)}")
+    fast = sequence_automaton(f, props)  # F-sequences and their negations, directly
+    if fast is not None:
+        return fast
     return call_deep(f._depth, _translate_formula, f, props)
 
 
