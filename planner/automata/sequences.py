@@ -13,11 +13,13 @@ numbered breadth-first from ``c_0 = 0``, the successors of a state in the order
 ``negate(f)``) is the same chain without ``done``, every state accepting, numbered
 the same way.
 
-:func:`sequence_automaton` returns exactly these automata (the same states,
-numbering and sorted edges as the translator's, checked against it on random
-sequences in ``tests/test_translation_cache.py``) in microseconds instead of the
-pipeline's tens of milliseconds per sequence shape, and None for every other
-formula. :func:`disabled` turns it off (to compare with the pipeline).
+:func:`sequence_automaton` returns these automata in well under a millisecond
+instead of the pipeline's tens of milliseconds per sequence shape, and None for every
+other formula. They are the pipeline's up to the numbering of states (an isomorphism
+keeping the initial state, the accepting states and every guard; the pipeline's
+numbering follows its own exploration order), checked on random sequences in
+``tests/test_translation_cache.py`` with the monitor's verdicts and the planner's plans.
+:func:`disabled` turns it off (to compare with the pipeline).
 """
 
 from __future__ import annotations
