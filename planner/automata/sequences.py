@@ -13,7 +13,7 @@ numbered breadth-first from ``c_0 = 0``, the successors of a state in the order
 ``negate(f)``) is the same chain without ``done``, every state accepting, numbered
 the same way.
 
-:func:`sequence_automaton` returns these automata in well under a millisecond
+:func:`sequence_automaton` returns these automata in about a millisecond
 instead of the pipeline's tens of milliseconds per sequence shape, and None for every
 other formula. They are the pipeline's up to the numbering of states (an isomorphism
 keeping the initial state, the accepting states and every guard; the pipeline's
