@@ -122,7 +122,8 @@ class EnvSpec:
       position: `state -> float[2]`, the agent's position (for pictures).
       layout: batched `state -> dict of arrays`, the layouts (for pictures).
       draw: `"module:function"` of the picture of one episode,
-        `(layout, positions[T, 2], path, title) -> path` (imported only to draw).
+        `(layout, positions[T, 2], path, title, ax=None) -> path` (imported only to
+        draw; with `ax` it draws into that matplotlib axes, e.g. one cell of a grid).
       skills: the primitive skills, if the agent acts through them.
       layout_splits: the env's config has a `layout_split` field
         (`envs_mjx.layout_splits`): training draws "train" layouts and the agent
