@@ -432,7 +432,7 @@ class ZoneEnv(Env):
         jittered = points + jax.random.uniform(k_jit, points.shape, jnp.float32,
                                                -c.layout_jitter, c.layout_jitter)
         points = jnp.where(self.layout_ok(jittered[1:], jittered[0]), jittered, points)
-        zones = points[1:][jax.random.permutation(k_perm, NUM_ZONES)]
+        zones = points[1:][permutation(k_perm, NUM_ZONES)]
         return zones, points[0], heading
 
     def layout_ok(self, zones: jax.Array, robot_xy: jax.Array) -> jax.Array:
@@ -505,6 +505,27 @@ class ZoneEnv(Env):
             val = jnp.maximum(val, jnp.where(bins == (k - 1) % n, 1.0 - alias, 0.0))
         val = val * sensor[:, None]                                             # [8, n]
         return val.reshape(len(PROPOSITIONS), -1, n).max(axis=1).reshape(-1)
+
+
+def permutation(key: jax.Array, n: int) -> jax.Array:
+    """``jax.random.permutation(key, n)``, the same integers, without a sort.
+
+    JAX draws one uint32 per element (from the second key of ``split(key)``) and
+    stable-sorts ``arange(n)`` by them (one round for ``n`` < 1600); here each element's
+    place is its stable rank among the ``n`` draws, from ``n²`` comparisons: a batched
+    sort of 8 elements costs ~3 µs per env step on the CPU, most of a reset.
+
+    Returns:
+      int32[n].
+    """
+    if np.ceil(3 * np.log(max(1, n)) / np.log(np.iinfo(np.uint32).max)) != 1:
+        raise ValueError(f"permutation is for 2 <= n < 1600, got {n}")
+    draws = jax.random.bits(jax.random.split(key)[1], (n,), jnp.uint32)
+    i = jnp.arange(n)
+    before = (draws[None, :] < draws[:, None]) | (
+        (draws[None, :] == draws[:, None]) & (i[None, :] < i[:, None]))
+    rank = jnp.sum(before, axis=1)
+    return jnp.zeros(n, jnp.int32).at[rank].set(i.astype(jnp.int32), unique_indices=True)
 
 
 @functools.lru_cache(maxsize=4)
