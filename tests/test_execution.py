@@ -68,8 +68,10 @@ def test_planning_from_the_real_state_after_an_unforeseen_letter():
     starts = p.start_nodes(np.flatnonzero(t.states[row]).tolist(), _letter("a"))
     plan = p.plan(start=starts)
     targets = [PROPS[s.target_pos.bit_length() - 1] for s in plan.prefix if s.target_pos]
-    assert targets[:3] == ["d", "e", "f"] or "g" in targets[:1] and "d" in targets
-    assert set("defgh") <= set(targets)
+    assert set("defgh") <= set(targets)  # the new obligation and the until's goal
+    first = {t: targets.index(t) for t in "defgh"}
+    assert first["d"] < first["e"] < first["f"] and first["g"] < first["h"]
+    assert plan.start in starts and plan.start != 0  # not the initial node
 
 
 def test_first_label_decides_which_formulas_are_executable():
@@ -103,7 +105,7 @@ def test_expected_state_follows_the_plan_pointer():
 Q = jnp.array([[0.9, 0.1, 0.2, 0.3], [0.2, 0.8, 0.7, 0.1], [0.1, 0.95, 0.2, 0.3]])
 
 
-def test_holding_inside_the_stay_region_unless_in_danger():
+def test_holding_inside_the_stay_region():
     v = jnp.asarray([0.99, 0.1, 0.1])
     args = (Q, v, jnp.int32(A), jnp.int32(0), jnp.int32(0), jnp.int32(A), 0.9)
     free = reach_avoid(*args)
@@ -112,7 +114,8 @@ def test_holding_inside_the_stay_region_unless_in_danger():
     assert bool(held.holding) and int(held.goal_action) == 0
     danger = reach_avoid(Q, jnp.asarray([0.99, 0.1, 0.97]), jnp.int32(A), jnp.int32(0),
                          jnp.int32(C), jnp.int32(A), 0.9, hold=True)
-    assert bool(danger.avoiding) and not bool(danger.holding)  # flee c first
+    # an env that can hold still holds (``holding``); one that cannot flees c first
+    assert bool(danger.avoiding) and bool(danger.holding) and int(danger.goal_action) != 1
 
 
 @pytest.fixture(scope="module")

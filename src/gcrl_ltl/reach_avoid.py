@@ -25,6 +25,14 @@ by leaving their negative regions: ``t = argmin_a max_l Q(s, g_l, a)``. A node
 whose self-loop requires staying inside ``g`` (positive self-loop literals,
 e.g. ``FG a``) with no target to pursue moves toward ``g``. With nothing to
 pursue at all (a ``true`` target) the agent takes action 0.
+
+*Holding* (App. G.3's "stay within", ``hold=True``): the agent is inside the
+stay region ``g`` of its plan's hold (``FG g``) and must remain there. The
+decision says ``holding``, so that an env that can hold still does so
+(:mod:`gcrl_ltl.holding`): standing still inside ``g`` cannot enter a danger,
+so holding overrides the danger rule there. For an env that cannot, the goal
+action steps towards ``g`` (``t = argmax_a min_{g} score(g, a)``) unless the
+danger rule fires.
 """
 
 from __future__ import annotations
@@ -42,7 +50,7 @@ class Decision(NamedTuple):
         goal_action: int32 ``t``, the (possibly blocked) goal-reaching action.
         safe_action: int32 ``s``, the action that moves away from the danger.
         avoiding: bool, True when the danger rule fired (``V(s, g_k) ≥ σ``).
-        holding: bool, the agent holds inside its stay region (``hold``, no danger).
+        holding: bool, the agent holds inside its stay region (``hold``).
     """
 
     goal_action: jax.Array
@@ -149,7 +157,7 @@ def reach_avoid(
         free = jnp.where(explore, jax.random.categorical(k2, score / t), jnp.argmax(score))
     else:
         free = jnp.argmax(score)
-    holding = jnp.asarray(hold) & stay_b.any() & ~avoiding
+    holding = jnp.asarray(hold) & stay_b.any()
     goal_action = jnp.where(avoiding, around,
                             jnp.where(holding, jnp.argmax(stay_score), free))
     return Decision(goal_action.astype(jnp.int32), safe.astype(jnp.int32), avoiding, holding)
