@@ -10,7 +10,24 @@ import sys
 from pathlib import Path
 
 from gcrl_ltl import run_report
-from gcrl_ltl.cli import CommandError, CommandFailed, Handler, fraction, integer, planner_errors
+from gcrl_ltl.cli import (
+    MAX_SEED,
+    CommandError,
+    CommandFailed,
+    Handler,
+    fraction,
+    integer,
+    planner_errors,
+)
+
+MAX_EPISODES = 10**8
+"""Largest ``--episodes``: the per-episode results of a run (~50 bytes each) stay in
+memory, the rest is done in batches."""
+MAX_TIMEOUT = 10**6
+"""Largest ``--timeout`` (env steps per episode)."""
+STEPS_PER_BATCH = 4096 * 1001
+"""Env steps (episodes x steps) one batch of ``gcrl-ltl run`` holds at most: the traces
+and positions of the batch it keeps (~20 bytes a step) stay under 100 MB."""
 
 _AGENT_HELP = "a shipped checkpoint name (the environment's name) or a .npz path"
 
@@ -39,7 +56,7 @@ def _load_agent(name: str):
 
 
 def _common_run_args(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--seed", type=integer(0), default=0,
+    parser.add_argument("--seed", type=integer(0, MAX_SEED), default=0,
                         help="seed of layouts and tasks (default: 0)")
     parser.add_argument("--sigma", type=fraction,
                         help="danger threshold σ in (0, 1] (default: the env's)")
@@ -47,6 +64,12 @@ def _common_run_args(parser: argparse.ArgumentParser) -> None:
                         help="replan from the current state every H steps")
     parser.add_argument("--random-path", action="store_true",
                         help="follow a random accepting lasso (ablation)")
+
+
+def _batch_size(agent, args: argparse.Namespace) -> int:
+    """Episodes per batch: 4096, fewer for long episodes (:data:`STEPS_PER_BATCH`)."""
+    steps = (args.timeout or agent.setup.timeout) + 1
+    return max(1, min(4096, STEPS_PER_BATCH // steps))
 
 
 def _run_kwargs(args: argparse.Namespace) -> dict:
@@ -150,6 +173,14 @@ def _check_overrides(env: str, preset: str | None, overrides: list[str]) -> None
         C.validate(cfg)
     except ValueError as e:
         raise CommandError(str(e)) from None
+    if cfg.env.primitives:  # the skills the agent acts through must exist already
+        from gcrl_ltl.agent_envs import resolve
+
+        try:
+            resolve(cfg.env.primitives)
+        except FileNotFoundError as e:
+            raise CommandError(f"env.primitives = {cfg.env.primitives!r}: {e}; train them "
+                               f"first with 'gcrl-ltl train {env} --skills'") from None
 
 
 def _train_skills(args: argparse.Namespace) -> int:
@@ -188,7 +219,7 @@ def configure_eval(parser: argparse.ArgumentParser) -> Handler:
     parser.add_argument("agent", help=_AGENT_HELP)
     parser.add_argument("--suite", default="paper", help=f"a suite ({_suites()}) or a task "
                         "family of the agent's env (default: paper)")
-    parser.add_argument("--episodes", type=integer(1), default=1000,
+    parser.add_argument("--episodes", type=integer(1, MAX_EPISODES), default=1000,
                         help="episodes per family (default: 1000)")
     _common_run_args(parser)
 
@@ -210,8 +241,9 @@ def configure_run(parser: argparse.ArgumentParser) -> Handler:
     """Arguments of ``gcrl-ltl run``."""
     parser.add_argument("agent", help=_AGENT_HELP)
     parser.add_argument("formula", help="LTL formula over the env's propositions")
-    parser.add_argument("--episodes", type=integer(1), default=1, help="(default: 1)")
-    parser.add_argument("--timeout", type=integer(1),
+    parser.add_argument("--episodes", type=integer(1, MAX_EPISODES), default=1,
+                        help="episodes, run in batches of bounded memory (default: 1)")
+    parser.add_argument("--timeout", type=integer(1, MAX_TIMEOUT),
                         help="env steps per episode (default: the agent's)")
     parser.add_argument("--plot", metavar="PNG",
                         help="draw the episode's path (direction of travel, outcome); with "
@@ -246,7 +278,8 @@ def configure_run(parser: argparse.ArgumentParser) -> Handler:
                 result = recording.result
             else:
                 result = agent.run(args.formula, episodes=args.episodes, seed=args.seed,
-                                   timeout=args.timeout, **_run_kwargs(args))
+                                   timeout=args.timeout, batch_size=_batch_size(agent, args),
+                                   **_run_kwargs(args))
         except planner_errors() as e:
             raise CommandError(str(e)) from e
         print(result.plans[0].describe())

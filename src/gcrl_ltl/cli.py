@@ -74,26 +74,34 @@ class ArgumentParser(argparse.ArgumentParser):
 # ----------------------------------------------------------------------------- argument types
 
 
-def integer(low: int) -> Callable[[str], int]:
-    """argparse type: an integer ``>= low`` (``3e6`` accepted)."""
+MAX_SEED = 2**32 - 1
+"""Largest ``--seed`` (JAX and NumPy seeds are taken as 32-bit words)."""
+FLOAT32_TINY = 1.1754944e-38
+"""Smallest normal float32: the agent computes in float32, where less is 0."""
+
+
+def integer(low: int, high: int | None = None) -> Callable[[str], int]:
+    """argparse type: an integer ``>= low`` (and ``<= high``); ``3e6`` accepted."""
+    allowed = f">= {low}" if high is None else f"in {low}..{high}"
     def parse(text: str) -> int:
         try:
             value = float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-        if not math.isfinite(value) or value != int(value) or value < low:
-            raise argparse.ArgumentTypeError(f"expected an integer >= {low}, got {text!r}")
+        if (not math.isfinite(value) or value != int(value) or value < low
+                or (high is not None and value > high)):
+            raise argparse.ArgumentTypeError(f"expected an integer {allowed}, got {text!r}")
         return int(value)
     return parse
 
 
 def fraction(text: str) -> float:
-    """argparse type: a number in (0, 1]."""
+    """argparse type: a number in (0, 1] (at least the smallest normal float32)."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not 0.0 < value <= 1.0:  # also refuses nan
+    if not FLOAT32_TINY <= value <= 1.0:  # also refuses nan
         raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}")
     return value
 
@@ -192,8 +200,12 @@ def _formula_lines(args: argparse.Namespace) -> list[tuple[str, str]]:
 
 
 def _read(path: str) -> str:
-    with open(path, encoding="utf-8") as fh:
-        return fh.read()
+    """The text of a file; one that is not UTF-8 text is a usage error."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return fh.read()
+    except UnicodeDecodeError as e:
+        raise CommandError(f"cannot read {path}: not UTF-8 text (byte {e.start})") from None
 
 
 def run_translate(args: argparse.Namespace) -> int:

@@ -137,6 +137,7 @@ def _rules() -> dict[str, V.Rule]:
     rules: dict[str, V.Rule] = {
         "env.episode_length": pos, "env.primitive_temperature": pos,
         "env.goal_seed": V.at_least(0),
+        "env.goal_dim": (lambda v: v is None or v >= 1, "must be none (the env's) or >= 1"),
         "checkpoint_every": pos, "eval.num_envs": pos, "eval.seed": V.at_least(0),
     }
     for k in ("num_envs", "rollout_len", "total_steps", "epochs", "minibatches", "clip_eps",
