@@ -93,3 +93,110 @@ def test_every_registered_subcommand_has_help(name, capsys):
     with pytest.raises(SystemExit) as done:
         cli.main([name, "--help"])
     assert done.value.code == 0 and f"gcrl-ltl {name}" in capsys.readouterr().out
+
+
+# ------------------------------------------------------------------ help, config, run wording
+def _leaves(node, prefix=""):
+    import dataclasses
+
+    for f in dataclasses.fields(node):
+        value = getattr(node, f.name)
+        if dataclasses.is_dataclass(value):
+            yield from _leaves(value, f"{prefix}{f.name}.")
+        else:
+            yield f"{prefix}{f.name}"
+
+
+@pytest.mark.parametrize("preset", ["letters", "zones_cpu", "ant16rooms_cpu"])
+def test_config_lists_every_key_set_accepts_with_its_doc(preset, capsys):
+    from gcrl_ltl import config as C
+    from gcrl_ltl.config_cli import format_value
+
+    rc, out, err = run(capsys, "config", preset)
+    assert rc == 0 and err == ""
+    cfg = C.get_preset(preset)
+    shown = {line.split(" = ")[0]: line for line in out.splitlines()
+             if " = " in line and not line.startswith(("#", " "))}
+    expected = ({k for k in _leaves(cfg) if k not in ("env.name", "env.config")}
+                | {f"env.config.{k}" for k in C.env_config_fields(cfg.env.name)})
+    assert set(shown) == expected
+    lines = out.splitlines()
+    for s in C.settings(cfg):
+        if s.key == "env.name":
+            continue
+        i, doc = lines.index(shown[s.key]) + 1, []
+        while i < len(lines) and lines[i].startswith("    "):
+            doc.append(lines[i].strip())
+            i += 1
+        assert s.doc and " ".join(doc) == s.doc, s.key  # the docstring follows its key
+        value = shown[s.key].split(" = ", 1)[1].split("  [default")[0]
+        assert value == format_value(s.value)
+        # what is printed is what --set reads back
+        assert C.apply_overrides(cfg, [f"{s.key}={value}"]) == cfg or s.key.startswith(
+            "env.config.")
+    assert "[default 0.0003]" in out or preset != "letters"
+
+
+def test_config_of_an_env_is_its_default_preset(capsys):
+    assert run(capsys, "config", "zones")[1] == run(capsys, "config", "zones")[1]
+    rc, out, _ = run(capsys, "config", "zones")
+    assert rc == 0 and out.startswith("# preset zones of zones")
+
+
+@pytest.mark.parametrize("argv, shown", [
+    (["run", "--help"], ["(default: 1)", "(default: 0)", "default: auto"]),
+    (["eval", "--help"], ["paper, avoidance for letters", "(default: 1000)", "(default: paper)"]),
+    (["train", "--help"], ["zones, zones_cpu for zones", "gcrl-ltl config PRESET",
+                           "(default: runs)"]),
+    (["plan", "--help"], ["(default: 5)"]),
+])
+def test_help_shows_defaults_presets_and_suites(argv, shown, capsys):
+    with pytest.raises(SystemExit):
+        cli.main(argv)
+    text = " ".join(capsys.readouterr().out.split())
+    for s in shown:
+        assert s in text, s
+
+
+def _plan(cycle=(), hold_stay=0):
+    from planner.planning.search import Plan, PlanStep
+
+    step = PlanStep(target_pos=1, target_neg=0, avoid=0, stay=0, kind="reach", node=1)
+    return Plan(props=("a", "b"), prefix=(step,), cycle=cycle, cost=1.0, hold_stay=hold_stay)
+
+
+def _result(plan, success, steps, verdicts, visits, horizon=75):
+    import types
+
+    import numpy as np
+
+    n = len(success)
+    success = np.array(success)
+    return types.SimpleNamespace(
+        plans=(plan,), success=success, steps=np.array(steps), verdicts=np.array(verdicts),
+        accepting_visits=np.array(visits), traces=np.zeros((n, horizon + 1, 2), bool),
+        discounted_return=np.where(success, 0.5, 0.0), success_rate=success.mean(),
+        mean_discounted_return=float(np.where(success, 0.5, 0.0).mean()))
+
+
+def test_run_output_is_worded_for_the_kind_of_task():
+    from gcrl_ltl.run_report import report, task_kind
+
+    finite = report(_result(_plan(), [True, False], [7, -1], [1, -1], [70, 0]), seed=3)
+    assert finite[0] == "episode 0: success after 7 steps"
+    assert finite[1] == "episode 1: no success (violated after 75 steps)"
+    assert finite[-1].startswith("success rate 0.500, mean steps to success 7.0")
+    assert "seed 3" in finite[-1] and not any("accepting" in line for line in finite)
+
+    cycle = (_plan().prefix[0],)
+    assert task_kind(_plan(cycle=cycle)) == "repeat"
+    rounds = report(_result(_plan(cycle=cycle), [False] * 2, [-1] * 2, [0, -1], [5, 0]), 0)
+    assert rounds[0] == "episode 0: 5 rounds of the cycle completed in 75 steps"
+    assert rounds[1].startswith("episode 1: violated")
+    assert rounds[-1].startswith("rounds per episode 2.50 (median 2.5), violated 0.500")
+
+    assert task_kind(_plan(hold_stay=2)) == "hold"
+    held = report(_result(_plan(hold_stay=2), [True, False], [20, -1], [0, 0], [55, 0]), 0)
+    assert held[0] == "episode 0: held b for the last 55 of 75 steps"
+    assert held[1] == "episode 1: not holding b at the end of 75 steps"
+    assert held[-1].startswith("steps holding b at the end 27.5")
