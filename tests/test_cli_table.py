@@ -71,6 +71,8 @@ TABLE = [
      "ppo.total_steps = -1: must be > 0"),
     (["train", "letters", "--set", "env.name=zones"], 2,
      "the environment is chosen by the ENV argument (letters)"),
+    (["train", "zones", "--skills", "--set", "ppo.lr=nan"], 2, "ppo.lr = nan: must be a finite"),
+    (["train", "zones", "--skills", "--set", "gamma=0.9"], 2, "--skills takes --set ppo.FIELD"),
     (["train", "letters", "--out", "{tmp}/resumed", "--resume", "--set", "ppo.lr=0.002"], 2,
      "cannot resume with other settings: ppo.lr was 0.001, now 0.002"),
     # unwritable outputs, found before anything runs

@@ -198,12 +198,29 @@ def _train_skills(args: argparse.Namespace) -> int:
         if not sep or not key.startswith("ppo."):
             raise CommandError(f"--skills takes --set ppo.FIELD=VALUE, got {item!r}")
         sets.append(f"{key[4:]}={value}")
+    _check_skill_overrides(skills, args.overrides)
     try:
         out = check_writable_dir("--out", args.out) / (args.name or skills.checkpoint)
     except ConfigError as e:
         raise CommandError(str(e)) from None
     skills_main(["--env", args.env, "--out", str(out), *(["--set", *sets] if sets else [])])
     return 0
+
+
+def _check_skill_overrides(skills, overrides: list[str]) -> None:
+    """``--skills --set ppo.FIELD=VALUE``: checked with the agent's PPO rules (one line)."""
+    import dataclasses
+
+    from gcrl_ltl import config as C
+    from gcrl_ltl.primitives import skill_ppo_config
+
+    cfg = dataclasses.replace(C.TrainConfig(), ppo=skill_ppo_config(skills))
+    try:
+        C.validate(C.apply_overrides(cfg, overrides))
+    except KeyError as e:
+        raise CommandError(f"--set: {e.args[0] if e.args else e}") from None
+    except (ValueError, TypeError) as e:
+        raise CommandError(str(e)) from None
 
 
 def _suites() -> str:
