@@ -6,8 +6,10 @@ tree, printing, NNF), :mod:`~planner.formulas.parser` (Spot's syntax),
 :mod:`~planner.formulas.simplifier` (equivalence-preserving rewriting),
 :mod:`~planner.formulas.implication` (syntactic classes and implication),
 :mod:`~planner.formulas.semantics` (truth on lasso words, the reference for
-tests) and :mod:`~planner.formulas.families` (the specification-pattern
-families and random formulas used to test the translator).
+tests), :mod:`~planner.formulas.families` (the specification-pattern
+families and random formulas used to test the translator) and
+:mod:`~planner.formulas.deep` (formulas hundreds of levels deep, up to the
+parser's ``MAX_DEPTH``, run on a stack sized for them).
 
 Example:
     >>> f = parse("GF(y & XF w) & G!r")

@@ -38,7 +38,7 @@ F = TypeVar("F", bound=Callable[..., Any])
 _inside = threading.local()
 _limit_lock = threading.Lock()
 _raised: list[int] = []  # recursion limits wanted by the deep calls running now
-_default_limit = sys.getrecursionlimit()
+_outside = [sys.getrecursionlimit()]  # the limit to restore once none runs
 
 
 def depth_of(value: Any) -> int:
@@ -48,13 +48,16 @@ def depth_of(value: Any) -> int:
 
 def _want_limit(frames: int, release: bool = False) -> None:
     """Register (or ``release``) a raised recursion limit; the process-wide limit is
-    the largest one wanted by a running deep call, or the original one."""
+    the largest one wanted by a running deep call, or, once none runs, the limit set
+    before the first of them started."""
     with _limit_lock:
         if release:
             _raised.remove(frames)
         else:
+            if not _raised:
+                _outside[0] = sys.getrecursionlimit()
             _raised.append(frames)
-        sys.setrecursionlimit(max(_raised, default=_default_limit))
+        sys.setrecursionlimit(max([*_raised, _outside[0]]))
 
 
 def call_deep(depth: int, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
@@ -74,7 +77,7 @@ def call_deep(depth: int, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> 
         except BaseException as e:  # handed to the caller below
             outcome["error"] = e
 
-    frames = max(_default_limit, 1000 + FRAMES_PER_LEVEL * depth)
+    frames = 1000 + FRAMES_PER_LEVEL * depth
     _want_limit(frames)
     try:
         with _limit_lock:
