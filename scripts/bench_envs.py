@@ -10,7 +10,10 @@ random action per instance:
   Ant16Rooms: physics + health and NaN checks + observation) and `labels`;
 * `env+reset`: the same inside `gcrl_ltl.wrappers.EpisodeWrapper`, which
   computes a fresh reset (layout, observation) every step and selects it on
-  `done` (with `--episode-length` steps per episode).
+  `done` (with `--episode-length` steps per episode);
+* with `--sort-shuffle` (ZoneEnv), also `env+reset (sort)`: the reset shuffling the
+  zones with `jax.random.permutation`'s batched sort, as before
+  `envs_mjx.zones.permutation` (the same layouts).
 
 Prints env steps/s of each (best of 3 interleaved rounds) and the ratios.
 With `--variants`, also the bare physics of the alternatives that the env's
@@ -21,6 +24,7 @@ random free points of the maze (`--env ant16rooms`), so that some touch walls.
 Usage:
 
     python scripts/bench_envs.py --batch 1024 4096 16384 --steps 20
+    python scripts/bench_envs.py --batch 1024 --repeats 5 --sort-shuffle
     python scripts/bench_envs.py --batch 4096 --variants
     python scripts/bench_envs.py --env ant16rooms --batch 1024 4096 --steps 10
     python scripts/bench_envs.py --env ant16rooms --batch 1024 --variants
@@ -153,9 +157,22 @@ def make_env(name: str):
     return {"zones": ZoneEnv, "ant16rooms": Ant16Rooms}[name]()
 
 
+def _traced_with_sort_shuffle(step_fn):
+    """``step_fn`` traced with ZoneEnv's zone shuffle as ``jax.random.permutation``."""
+    import envs_mjx.zones as zones
+
+    def step(carry, a):
+        ours, zones.permutation = zones.permutation, jax.random.permutation
+        try:
+            return step_fn(carry, a)
+        finally:
+            zones.permutation = ours
+    return step
+
+
 def bench(batch: int, steps: int, episode_length: int, seed: int,
-          repeats: int, env_name: str = "zones") -> dict[str, float]:
-    """Env steps/s of the three loops at one batch size."""
+          repeats: int, env_name: str = "zones", sort_shuffle: bool = False) -> dict[str, float]:
+    """Env steps/s of the three loops (four with ``sort_shuffle``) at one batch size."""
     env = make_env(env_name)
     model = env.mjx_model
     key_reset, key_act = jax.random.split(jax.random.PRNGKey(seed))
@@ -182,6 +199,9 @@ def bench(batch: int, steps: int, episode_length: int, seed: int,
         "env": (jax.vmap(with_labels(env)), (states, zero)),
         "env+reset": (jax.vmap(with_labels(wrapped)), (wstates, zero)),
     }
+    if sort_shuffle and env_name == "zones":
+        loops["env+reset (sort)"] = (_traced_with_sort_shuffle(jax.vmap(with_labels(wrapped))),
+                                     (wstates, zero))
     return _best_rates(loops, actions, steps, repeats)
 
 
@@ -193,6 +213,8 @@ def main() -> None:
     parser.add_argument("--episode-length", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repeats", type=int, default=REPEATS, help="interleaved timed rounds")
+    parser.add_argument("--sort-shuffle", action="store_true",
+                        help="also env+reset with the zone shuffle as jax.random.permutation")
     parser.add_argument("--variants", action="store_true",
                         help="bare physics of the alternative MJX settings instead")
     args = parser.parse_args()
@@ -216,9 +238,13 @@ def main() -> None:
     print(f"{'batch':>6} {'bare':>10} {'env':>10} {'env+reset':>10} {'env/bare':>9} "
           f"{'env+reset/bare':>15}   (env steps/s)")
     for batch in args.batch:
-        r = bench(batch, args.steps, args.episode_length, args.seed, args.repeats, args.env)
+        r = bench(batch, args.steps, args.episode_length, args.seed, args.repeats, args.env,
+                  args.sort_shuffle)
         print(f"{batch:>6} {r['bare']:>10.0f} {r['env']:>10.0f} {r['env+reset']:>10.0f} "
               f"{r['env'] / r['bare']:>9.2f} {r['env+reset'] / r['bare']:>15.2f}", flush=True)
+        if "env+reset (sort)" in r:
+            print(f"{'':>6} env+reset with the sort shuffle: {r['env+reset (sort)']:.0f} env "
+                  f"steps/s, {r['env+reset (sort)'] / r['bare']:.2f} x bare", flush=True)
 
 
 if __name__ == "__main__":
