@@ -90,6 +90,8 @@ class LetterWorldConfig:
                 f"{cells} cells with one left empty"
             )
         layout_splits.check_split(self.layout_split)
+        if self.pool_size < 1:
+            raise ValueError(f"pool_size must be at least 1, got {self.pool_size}")
         if self.clean_paths and not self.wrap:
             raise ValueError(
                 "clean_paths needs wrap=True: on a bounded grid only about 1 in 10^4 "

@@ -202,6 +202,14 @@ class ZoneEnvConfig:
         if self.n_substeps < 1 or self.lidar_bins < 3 or self.layout_pool_size < 1:
             raise ValueError("n_substeps >= 1, lidar_bins >= 3 and layout_pool_size >= 1 required")
         layout_splits.check_split(self.layout_split)
+        positive = ("timestep", "zone_radius", "robot_radius", "wall_inner", "zone_extent",
+                    "robot_extent", "lidar_exp_gain")
+        bad = [f"{k} = {getattr(self, k)!r}" for k in positive
+               if not getattr(self, k) > 0 or getattr(self, k) == float("inf")]
+        if bad or not 0 <= self.layout_jitter < float("inf"):
+            raise ValueError("ZoneEnv config: " + ", ".join(
+                bad or [f"layout_jitter = {self.layout_jitter!r}"])
+                + " (must be positive and finite; layout_jitter >= 0)")
 
 
 def default_config() -> ZoneEnvConfig:

@@ -298,6 +298,9 @@ class LTLAgent:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
         if execution not in ("tracked", "plan"):
             raise ValueError(f"execution must be 'tracked' or 'plan', got {execution!r}")
+        if sigma is not None and not np.float32(sigma) > 0 or sigma is not None and sigma > 1:
+            raise ValueError(f"sigma must be in (0, 1] (and above float32's smallest value), "
+                             f"got {sigma!r}")
         for f in set(formulas):  # parse/translate/check every formula up front
             if execution == "tracked":
                 execution_mod.tracked_planner(f, self.props, self.setup.exclusive,

@@ -326,16 +326,13 @@ def _plot(agent, result, path: str, formula: str) -> str:
         success, steps = bool(result.success[i]), int(result.steps[i])
         end = steps + 1 if success else len(result.positions[i])
         caption = (f"episode {i}: success after {steps} steps" if success
-                   else f"episode {i}: no success ({_VERDICTS[int(result.verdicts[i])]})")
+                   else f"episode {i}: no success ({run_report.VERDICTS[int(result.verdicts[i])]})")
         layout = {k: v[i] for k, v in result.layouts.items()}
         panels.append(plotting.Panel(layout, result.positions[i, :end], caption, success))
     if len(panels) == 1:
         return draw(panels[0].layout, panels[0].positions, path,
                     f"{formula}\n{panels[0].caption}")
     return plotting.plot_grid(draw, panels, path, f"{formula}   (paths until success)")
-
-
-_VERDICTS = {1: "satisfied", 0: "undecided", -1: "violated"}
 
 
 def _check_video(path: str) -> None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -370,12 +371,18 @@ def parse_value(text: str, like: Any) -> Any:
             raise ValueError(f"expected a boolean, got {text!r}")
         return low in ("true", "1", "yes")
     if isinstance(like, int):
-        value = float(text)
-        if value != int(value):
+        try:
+            value = float(text)
+        except ValueError:
+            raise ValueError(f"expected an integer, got {text!r}") from None
+        if not math.isfinite(value) or value != int(value):
             raise ValueError(f"expected an integer, got {text!r}")
         return int(value)
     if isinstance(like, float):
-        return float(text)
+        try:
+            return float(text)
+        except ValueError:
+            raise ValueError(f"expected a number, got {text!r}") from None
     if isinstance(like, tuple):
         body = text.strip().strip("()[]")
         items = [x.strip().strip("'\"") for x in body.split(",") if x.strip()]

@@ -91,6 +91,10 @@ class GoalEnv(EpisodeWrapper):
         if goal_vectors.ndim != 2 or goal_vectors.shape[0] != len(props):
             raise ValueError(f"goal_vectors must be [{len(props)}, G], got {goal_vectors.shape}")
         self._goal_vectors = goal_vectors
+        unknown = [p for p in goal_props or () if isinstance(p, str) and p not in props]
+        if unknown:
+            raise ValueError(f"goal_props: unknown proposition(s) {', '.join(map(repr, unknown))}"
+                             f"; known: {', '.join(props)}")
         indices = range(len(props)) if goal_props is None else [
             props.index(p) if isinstance(p, str) else int(p) for p in goal_props]
         mask = jnp.zeros(len(props), bool).at[jnp.asarray(list(indices), jnp.int32)].set(True)
