@@ -34,6 +34,9 @@ import sys
 import time
 from typing import Any
 
+# isort: off
+import envs_mjx  # noqa: F401  (first: its import hook keeps MJX's Warp probe off stdout)
+# isort: on
 import jax
 import jax.numpy as jnp
 from brax.envs.base import Env as BraxEnv
