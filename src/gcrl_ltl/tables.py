@@ -100,6 +100,7 @@ def run_protocol(agents: Sequence[str], families: Sequence[str], episodes: int, 
 def table_main(env_name: str, suite: str, description: str,
                argv: Sequence[str] | None = None) -> dict[str, list[FamilyResult]]:
     """Command line of a table script (``description``: its docstring)."""
+    from envs_mjx import layout_splits
     from gcrl_ltl.agent_cli import fraction, integer
 
     parser = argparse.ArgumentParser(description=description,
@@ -118,7 +119,7 @@ def table_main(env_name: str, suite: str, description: str,
                         help="validation episodes per family and σ (default: %(default)s)")
     parser.add_argument("--val-seed", type=integer(0), default=1,
                         help="validation seed (default: %(default)s)")
-    parser.add_argument("--layouts", choices=("test", "validation", "train"), default="test",
+    parser.add_argument("--layouts", choices=layout_splits.SPLITS, default="test",
                         help="layout split of the reported episodes (default: %(default)s)")
     parser.add_argument("--replan-every", type=integer(1))
     args = parser.parse_args(argv)
