@@ -558,10 +558,12 @@ def external_forces(data: mjx.Data) -> jax.Array:
 
 
 def ant_skill_sensors(obs: jax.Array) -> jax.Array:
-    """What a skill sees, ``float32[..., 27]`` of ``obs[..., 29]``: torso z, quaternion and
-    hinge angles, the torso's linear velocity, then its angular velocity and the hinge
-    velocities times `SKILL_VELOCITY_SCALE` (no x, y)."""
-    return jnp.concatenate([obs[..., 2:18], SKILL_VELOCITY_SCALE * obs[..., 18:]], axis=-1)
+    """What a skill sees, ``float32[..., 27]`` of ``obs[..., 29 + K]``: torso z, quaternion
+    and hinge angles, the torso's linear velocity, then its angular velocity and the hinge
+    velocities times `SKILL_VELOCITY_SCALE` (no x, y). Features a wrapper appends after
+    the env's 29 (the goal vector) are not read."""
+    end = 2 + SENSOR_SIZE
+    return jnp.concatenate([obs[..., 2:18], SKILL_VELOCITY_SCALE * obs[..., 18:end]], axis=-1)
 
 
 def ant_skill_position(state: State) -> jax.Array:

@@ -83,7 +83,9 @@ class SkillSpec:
     Attributes:
       checkpoint: name of the committed primitive weights (`checkpoints/<name>.npz`).
       train_overrides: env config for training the skills (e.g. no walls).
-      sensors: `obs[..., O] -> float[..., S]`, what a skill observes.
+      sensors: `obs[..., O'] -> float[..., S]`, what a skill observes; reads fixed
+        indices of the env's observation (`O' >= O`: wrappers such as the goal-
+        conditioned env append features after the env's `O`).
       sensor_size: S.
       planar_position: `state -> float[2]`, the (x, y) whose velocity is rewarded.
       reward: `(state, next_state, action, velocity[2], axis[2]) -> float[]`,

@@ -10,6 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import envs_mjx
 from envs_mjx import ant16rooms as ant
 from envs_mjx.zones import FAR, ZONE_SKILLS, ZoneEnv, zone_skill_reward
 from gcrl_ltl import checkpoint as ck
@@ -92,6 +93,19 @@ def test_ant_skill_sensors_are_proprioception():
     assert sensors.shape == (27,) and ant.ANT_SKILLS.sensor_size == 27
     np.testing.assert_array_equal(sensors[:16], np.arange(2, 18))      # no x, y
     np.testing.assert_allclose(sensors[16:], 0.1 * np.arange(18, 29), rtol=1e-6)
+
+
+@pytest.mark.parametrize("spec", [s for s in envs_mjx.specs() if s.skills is not None],
+                         ids=lambda s: s.name)
+def test_skill_sensors_ignore_features_appended_to_the_env_obs(spec):
+    """The goal-conditioned env hands the primitives ``obs ⊕ goal``: the sensors read the
+    same values as from the env's own observation."""
+    size = envs_mjx.make(spec.name).observation_size
+    obs = jax.random.normal(jax.random.PRNGKey(1), (2, size))
+    extended = jnp.concatenate([obs, jnp.full((2, 24), 7.0)], axis=-1)
+    sensors = np.asarray(spec.skills.sensors(obs))
+    assert sensors.shape == (2, spec.skills.sensor_size)
+    np.testing.assert_array_equal(np.asarray(spec.skills.sensors(extended)), sensors)
 
 
 # ----------------------------------------------------------------------------- ZoneEnv skills

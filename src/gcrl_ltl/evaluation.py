@@ -179,6 +179,10 @@ def goal_value_report(env_resample: Any, params: dict[str, Any], gv_cfg: Any, ga
 
 
 def _fit(pred: np.ndarray, ret: np.ndarray) -> dict[str, float]:
+    """Calibration of predictions against returns (NaN statistics for no pairs)."""
+    if len(ret) == 0:
+        nan = float("nan")
+        return {"corr": nan, "mae": nan, "mean": nan, "return_mean": nan, "pairs": 0}
     return {"corr": round(_corr(pred, ret), 4), "mae": round(float(np.abs(pred - ret).mean()), 4),
             "mean": round(float(pred.mean()), 4), "return_mean": round(float(ret.mean()), 4),
             "pairs": int(len(ret))}
