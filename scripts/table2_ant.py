@@ -1,6 +1,8 @@
 """Table 2: φ1–φ8 on Ant-16rooms, the planned agent against the random-path ablation.
 
     python scripts/table2_ant.py [--agents ant16rooms [PATH ...]] [--episodes 200] [--seed 0]
+        [--save rows.json]
+    python scripts/table2_ant.py --merge seed0.json seed1.json seed2.json
 
 φ1–φ8 are App. E.1/F of the paper (the ``paper`` suite of the ant16rooms spec).
 Every episode has a budget of 1000 env steps per sub-goal of its formula
@@ -12,12 +14,19 @@ for the ω-formula φ8 at least three accepting visits: the first arrival at
 ablation (App. F.3) follows a uniformly random accepting lasso. With several
 ``--agents`` (independent training seeds) each row is mean ± sd over them, as
 the paper reports three seeds. Paper: Ours 0.857–0.967, Ablation 0.533–0.722.
+
+``--save`` writes every agent's success rates to a JSON file; ``--merge`` prints the
+table of several such files (seeds evaluated in separate processes or on separate
+machines) without running anything.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import sys
 import time
+from pathlib import Path
 
 import jax
 
@@ -42,6 +51,43 @@ def success_rate(agent: LTLAgent, family: str, episodes: int, seed: int,
     return float(family_success(fam, result)[0].mean())
 
 
+def print_header(agents: list[str], episodes: int, seed: int, device: str) -> None:
+    print(f"# Table 2 (Ant-16rooms): agents {', '.join(agents)}, {episodes} episodes "
+          f"per spec, seed {seed}, device {device}")
+    print(f"{'spec':<12} {'budget':>6} {'ours':>15} {'ablation':>15} {'paper ours':>10} "
+          f"{'paper abl.':>10} {'seconds':>8}")
+
+
+def print_row(family: str, ours: list[float], ablation: list[float], seconds: float) -> None:
+    paper = PAPER.get(family, (float("nan"), float("nan")))
+    print(f"{family:<12} {FAMILIES[family].timeout:>6d} {mean_sd(ours):>15} "
+          f"{mean_sd(ablation):>15} {paper[0]:>10.3f} {paper[1]:>10.3f} {seconds:>8.1f}",
+          flush=True)
+
+
+def merge(paths: list[str]) -> None:
+    """Print the table of several ``--save`` files: each row pools their agents."""
+    runs = []
+    for path in paths:
+        try:
+            runs.append(json.loads(Path(path).read_text()))
+        except (OSError, ValueError) as err:
+            sys.exit(f"table2_ant: cannot read {path}: {err}")
+    settings = {(r["episodes"], r["seed"]) for r in runs}
+    if len(settings) > 1:
+        sys.exit(f"table2_ant: the files differ in (episodes, seed): {sorted(settings)}")
+    (episodes, seed), = settings
+    print_header([a for r in runs for a in r["agents"]], episodes, seed,
+                 ", ".join(sorted({r["device"] for r in runs})))
+    for family in runs[0]["rows"]:
+        rows = [r["rows"].get(family) for r in runs]
+        if any(row is None for row in rows):
+            continue
+        print_row(family, [x for row in rows for x in row["ours"]],
+                  [x for row in rows for x in row["ablation"]],
+                  sum(row["seconds"] for row in rows))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--agents", nargs="+", default=["ant16rooms"],
@@ -50,21 +96,35 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--specs", nargs="+", default=None,
                         help="families to run (default: the paper suite, φ1–φ8)")
+    parser.add_argument("--save", default=None, help="write the success rates to this JSON")
+    parser.add_argument("--merge", nargs="+", default=None, metavar="JSON",
+                        help="print the table of these --save files instead of running")
     args = parser.parse_args()
+    if args.merge:
+        merge(args.merge)
+        return
+    if args.episodes < 1:
+        parser.error(f"--episodes must be >= 1, got {args.episodes}")
     families = tuple(args.specs or suites("ant16rooms")["paper"])
+    unknown = [f for f in families if f not in FAMILIES]
+    if unknown:
+        parser.error(f"unknown --specs {unknown}; known: {sorted(suites('ant16rooms')['paper'])}")
     agents = [LTLAgent.load(a) for a in args.agents]
-    print(f"# Table 2 (Ant-16rooms): agents {', '.join(args.agents)}, {args.episodes} episodes "
-          f"per spec, seed {args.seed}, device {jax.devices()[0]}")
-    print(f"{'spec':<12} {'budget':>6} {'ours':>15} {'ablation':>15} {'paper ours':>10} "
-          f"{'paper abl.':>10} {'seconds':>8}")
+    device = str(jax.devices()[0])
+    print_header(args.agents, args.episodes, args.seed, device)
+    saved = {"agents": args.agents, "episodes": args.episodes, "seed": args.seed,
+             "device": device, "rows": {}}
     for family in families:
         start = time.perf_counter()
         ours = [success_rate(a, family, args.episodes, args.seed, False) for a in agents]
         ablation = [success_rate(a, family, args.episodes, args.seed, True) for a in agents]
-        paper = PAPER.get(family, (float("nan"), float("nan")))
-        print(f"{family:<12} {FAMILIES[family].timeout:>6d} {mean_sd(ours):>15} "
-              f"{mean_sd(ablation):>15} {paper[0]:>10.3f} {paper[1]:>10.3f} "
-              f"{time.perf_counter() - start:>8.1f}", flush=True)
+        seconds = time.perf_counter() - start
+        print_row(family, ours, ablation, seconds)
+        saved["rows"][family] = {"ours": ours, "ablation": ablation, "seconds": seconds}
+        if args.save:  # after every row: a run cut short keeps what it finished
+            tmp = Path(args.save).with_suffix(".tmp")
+            tmp.write_text(json.dumps(saved, indent=1))
+            tmp.replace(args.save)
 
 
 if __name__ == "__main__":
