@@ -219,6 +219,40 @@ def test_legs_and_their_samples():
     np.testing.assert_allclose(s.ret[here][:3], [0.25, 0.5, 1.0])  # from 0, 1, 2 to reach at 2
 
 
+def test_leg_targets_of_each_kind():
+    """Two pair samples (1 -> 2 and 0 -> 3) and one "from here" sample (-1 -> 2), P = 4."""
+    import pytest
+
+    from gcrl_ltl.goal_value_train import LegSamples, leg_targets
+
+    ls = LegSamples(t=np.array([0, 1, 2]), n=np.zeros(3, int), g_from=np.array([1, 0, -1]),
+                    g_to=np.array([2, 3, 2]), ret=np.array([0.5, 0.6, 0.7]),
+                    arrival=np.array([4, 5, 2]))
+    at = np.arange(12.0).reshape(3, 4) / 12
+    t, m = leg_targets(ls, "return", 4)
+    np.testing.assert_array_equal(m, [[0, 0, 1, 0], [0, 0, 0, 1], [0, 0, 1, 0]])
+    np.testing.assert_allclose(t[m], [0.5, 0.6, 0.7])
+    t, m = leg_targets(ls, "critic", 4, at)
+    np.testing.assert_array_equal(m, [[1, 0, 1, 1], [0, 1, 1, 1], [1, 1, 1, 1]])
+    np.testing.assert_allclose(t, at)
+    t, m = leg_targets(ls, "bootstrap", 4, at)
+    # pairs: every destination but g_from, from the values at the arrival
+    np.testing.assert_array_equal(m, [[1, 0, 1, 1], [0, 1, 1, 1], [0, 0, 1, 0]])
+    np.testing.assert_allclose(t[:2], at[:2])
+    assert t[2, 2] == 0.7  # from here: the measured return, not the bootstrapped value
+    with pytest.raises(ValueError, match="arrival"):
+        leg_targets(ls, "bootstrap", 4)
+
+
+def test_bootstrap_target_is_refused_without_from_here_or_for_concat():
+    import pytest
+
+    for kw in ({"from_here": False, "input": "letters_centred"}, {"input": "concat"}):
+        cfg = GoalValueConfig(query="leg", target="bootstrap", length=20, **kw)
+        with pytest.raises(ValueError, match="bootstrap"):
+            make_goal_value_trainer(ENV, _optimal_act, _analytic_values, cfg)
+
+
 def test_every_input_kind_agrees_across_query_pairs_and_table():
     from gcrl_ltl.goal_value_inputs import ZONES_FEATURES
     from gcrl_ltl.values import (

@@ -22,12 +22,16 @@ Two ways of turning it into regression samples (``GoalValueConfig``):
   and the arrival; from any of them the agent reaches the same instance), the
   target is the return of the next leg, chasing ``g_j``: the critic at the
   arrival for every ``g_j`` (``target="critic"``) or the measured return
-  ``γ^(steps − 1)`` of the leg actually driven (``target="return"``). With
-  ``from_here`` the states of a leg also teach "from where the agent stands"
-  (``g_from = -1``) the return of that leg. The collecting agent acts by
-  ``rule``: the PPO policy's samples (Alg. 1), or the rule the LTL agent executes
-  (``q_argmax`` on LetterWorld, ``policy_mode`` on ZoneEnv), whose returns the
-  planner is after.
+  ``γ^(steps − 1)`` of the leg actually driven (``target="return"``), or
+  𝒱's own "from here" value at the arrival, 𝒱(s', −1, g_j) for every ``g_j``
+  (``target="bootstrap"``, a TD-like target: E[return | s] = E[E[return | s'] | s],
+  without the noise of the one next leg actually driven, and with every
+  destination, not only the goal drawn next). With ``from_here`` the states of a
+  leg also teach "from where the agent stands" (``g_from = -1``) the return of
+  that leg (``bootstrap`` needs them: they train the values it bootstraps from).
+  The collecting agent acts by ``rule``: the PPO policy's samples (Alg. 1), or
+  the rule the LTL agent executes (``q_argmax`` on LetterWorld, ``policy_mode`` on
+  ZoneEnv), whose returns the planner is after.
 """
 
 from __future__ import annotations
@@ -86,8 +90,11 @@ class GoalValueConfig:
     """Query states of a pair: ``any`` (Eq. 5's ``j`` in ``[0, t]``) or ``leg`` (the
     states of the leg that reaches ``g_i``); see the module docstring."""
     target: str = "critic"
-    """``critic`` (V at the state reaching ``g_i``, every ``g_j``) or ``return`` (the
-    measured return of the next leg; needs ``query="leg"``)."""
+    """``critic`` (V at the state reaching ``g_i``, every ``g_j``), ``return`` (the
+    measured return of the next leg) or ``bootstrap`` (𝒱(s', -1, g_j) of the current
+    𝒱 at the arrival ``s'``, every ``g_j``); ``return`` and ``bootstrap`` need
+    ``query="leg"``, ``bootstrap`` also ``from_here`` and an input other than
+    ``concat``."""
     rule: str = "sample"
     """How the collecting agent acts: ``sample`` (PPO policy), ``q_argmax`` or
     ``policy_mode`` (the LTL agent's rule)."""
@@ -114,6 +121,10 @@ class GoalValueConfig:
     def per_leg(self) -> bool:
         """Whether samples are built per leg (module docstring)."""
         return self.query == "leg"
+
+
+TARGETS = ("critic", "return", "bootstrap")
+"""Regression targets of 𝒱 (``GoalValueConfig.target``, module docstring)."""
 
 
 class GoalValueData(NamedTuple):
@@ -376,6 +387,37 @@ def leg_samples(legs: Legs, length: int, gamma: float, rng: np.random.Generator,
     return LegSamples(*(np.concatenate(c) for c in zip(*parts, strict=True)))
 
 
+def leg_targets(ls: LegSamples, target: str, num_goals: int,
+                at_arrival: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Regression targets and masks of per-leg samples (``GoalValueConfig.target``).
+
+    Args:
+        ls: ``M`` samples from :func:`leg_samples`.
+        target: ``"return"``: the measured return ``ls.ret`` for ``g_to`` only;
+            ``"critic"``: ``at_arrival`` (the critic where ``g_from`` is reached) for
+            every ``g != g_from``; ``"bootstrap"``: pairs (``g_from >= 0``) take
+            ``at_arrival`` (𝒱(s', -1, g) at the arrival) for every ``g != g_from``,
+            "from here" samples the measured return for ``g_to``.
+        num_goals: ``P``.
+        at_arrival: ``[M, P]`` values at ``ls.arrival`` (``critic``, ``bootstrap``).
+
+    Returns:
+        ``(targets [M, P] float, mask [M, P] bool)``.
+    """
+    dest = np.arange(num_goals)[None, :]
+    ret = np.broadcast_to(ls.ret[:, None], (len(ls.ret), num_goals))
+    measured = dest == ls.g_to[:, None]
+    if target == "return":
+        return ret, measured
+    if at_arrival is None:
+        raise ValueError(f"target={target!r} needs the values at the arrival")
+    others = dest != ls.g_from[:, None]
+    if target == "critic":
+        return np.asarray(at_arrival), others
+    pair = (ls.g_from >= 0)[:, None]
+    return np.where(pair, at_arrival, ret), np.where(pair, others, measured)
+
+
 class GoalValueState(NamedTuple):
     """Carry of the 𝒱 regression: parameters, Adam state, PRNG key."""
 
@@ -414,10 +456,12 @@ def make_goal_value_trainer(
     """
     if cfg.length > getattr(env, "episode_length", cfg.length):
         raise ValueError("GoalValueConfig.length must not exceed the env's episode length")
-    if cfg.target not in ("critic", "return") or cfg.query not in ("any", "leg"):
+    if cfg.target not in TARGETS or cfg.query not in ("any", "leg"):
         raise ValueError(f"unknown target {cfg.target!r} or query {cfg.query!r}")
-    if cfg.target == "return" and not cfg.per_leg:
-        raise ValueError("target='return' needs query='leg'")
+    if cfg.target in ("return", "bootstrap") and not cfg.per_leg:
+        raise ValueError(f"target={cfg.target!r} needs query='leg'")
+    if cfg.target == "bootstrap" and (not cfg.from_here or cfg.input == "concat"):
+        raise ValueError("target='bootstrap' needs from_here and an input other than 'concat'")
     spec = cfg.spec
     goal_vectors = jnp.asarray(env.goal_vectors, jnp.float32)
     n_mb = cfg.samples_per_round // cfg.minibatch_size
@@ -467,6 +511,12 @@ def make_goal_value_trainer(
 
     collect_jit, fit_jit = jax.jit(collect), jax.jit(fit)
 
+    @jax.jit
+    def from_here(params, base_obs):
+        """𝒱(s, -1, g) for every g: ``[M, B] -> [M, P]`` (no gradient flows here)."""
+        here = jnp.full(base_obs.shape[:-1], -1, jnp.int32)
+        return goal_value_to_goals(params, base_obs, here, goal_vectors, activation, spec)
+
     def leg_round(gs: GoalValueState, agent_params: Any):
         rng, k_data, k_np, k_ep = jax.random.split(gs.rng, 4)
         data = jax.device_get(collect_jit(agent_params, k_data))
@@ -477,14 +527,10 @@ def make_goal_value_trainer(
                          need_next=cfg.target == "return")
         pick = np_rng.integers(0, max(len(ls.t), 1), n_samples)
         ls = LegSamples(*(x[pick] if len(x) else np.zeros(n_samples, np.int64) for x in ls))
-        p = goal_vectors.shape[0]
-        dest = np.arange(p)[None, :]
-        if cfg.target == "return":
-            targets = np.broadcast_to(ls.ret[:, None], (n_samples, p))
-            mask = dest == ls.g_to[:, None]
-        else:  # the critic where g_from is reached (at t itself for g_from = -1)
-            targets = data.values[ls.arrival, ls.n]
-            mask = dest != ls.g_from[:, None]
+        at_arrival = (data.values[ls.arrival, ls.n] if cfg.target == "critic" else
+                      np.asarray(from_here(gs.params, jnp.asarray(data.base_obs[ls.arrival, ls.n])))
+                      if cfg.target == "bootstrap" else None)
+        targets, mask = leg_targets(ls, cfg.target, goal_vectors.shape[0], at_arrival)
         mask &= len(legs.n) > 0
         samples = _Minibatch(jnp.asarray(data.base_obs[ls.t, ls.n]), jnp.asarray(ls.g_from),
                              jnp.asarray(targets, jnp.float32), jnp.asarray(mask))

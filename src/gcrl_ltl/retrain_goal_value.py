@@ -2,9 +2,12 @@
 
     python -m gcrl_ltl.retrain_goal_value letters            # checkpoints/letters.* in place
     python -m gcrl_ltl.retrain_goal_value zones rounds=40 --out runs
+    python -m gcrl_ltl.retrain_goal_value zones --evaluate-only   # the 𝒱 as it is
 
 The data come from the agent's own environment (``gcrl_ltl.agent_envs``: on
-ZoneEnv the primitives at the evaluation temperature) in resample mode; the
+ZoneEnv the primitives at the evaluation temperature) in resample mode, on the
+training layouts (``layout_split="train"``; the agent is evaluated on
+``"test"``), and the calibration is measured on the validation layouts; the
 settings are the preset's ``goal_value`` section (``gcrl_ltl.config``) with
 ``key=value`` overrides of its fields. The checkpoint keeps every other
 parameter bit for bit; its metadata get the new ``config.goal_value``,
@@ -17,6 +20,7 @@ record (command, wall time, losses, versions).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -32,7 +36,7 @@ from gcrl_ltl.evaluation import goal_value_report
 from gcrl_ltl.goal_value_train import GoalValueConfig, make_goal_value_trainer
 from gcrl_ltl.goals import GoalEnv
 from gcrl_ltl.nn import apply as nn_apply
-from gcrl_ltl.values import value_all_goals
+from gcrl_ltl.values import GoalValueSpec, value_all_goals
 
 
 def goal_value_config(env_name: str, overrides: Sequence[str] = ()) -> GoalValueConfig:
@@ -44,28 +48,59 @@ def goal_value_config(env_name: str, overrides: Sequence[str] = ()) -> GoalValue
     return cfg.goal_value
 
 
+FIT_SPLIT, EVAL_SPLIT = "train", "validation"
+"""Layout splits of 𝒱's data and of its calibration (module docstring)."""
+
+
+def _resample_env(name: str, length: int, split: str) -> tuple[Any, Any, GoalEnv]:
+    """``(checkpoint, AgentEnv, resample-mode goal env)``: episodes of ``length`` steps on
+    ``split``'s layouts."""
+    ckpt, setup = agent_envs.load(name, layout_split=split)
+    env = GoalEnv(setup.env, length, goal_vectors=jnp.asarray(ckpt.goal_vectors),
+                  on_reach="resample")
+    return ckpt, setup, env
+
+
+def _policy_sample(activation: str):
+    def sample(p, rng, obs):  # the PPO policy (categorical)
+        return jax.random.categorical(rng, nn_apply(p["policy"], obs, activation)).astype(
+            jnp.int32)
+    return sample
+
+
+def evaluate(name: str, gv_cfg: GoalValueConfig, eval_episodes: int = 1024,
+             eval_seed: int = 2024, split: str = EVAL_SPLIT) -> dict[str, Any]:
+    """The checkpoint's 𝒱 as it is (``evaluation.goal_value_report``) on ``split``'s layouts;
+    ``gv_cfg`` gives the collection length and the acting rule."""
+    ckpt, setup, env = _resample_env(name, gv_cfg.length, split)
+    activation = ckpt.metadata.get("activation", "relu")
+    spec = GoalValueSpec.from_dict(ckpt.metadata.get("goal_value_input"))
+    cfg = dataclasses.replace(gv_cfg, input=spec.input, head=spec.head,
+                              first_step=spec.first_step)
+    report = goal_value_report(env, dict(ckpt.params), cfg, setup.gamma, activation,
+                               _policy_sample(activation), eval_episodes, eval_seed)
+    return {**report, "layout_split": split}
+
+
 def refit(name: str, gv_cfg: GoalValueConfig, progress: bool = True,
           eval_episodes: int = 1024, eval_seed: int = 2024,
           command: str = "") -> tuple[dict, dict]:
-    """Fit 𝒱 for the checkpoint ``name`` and evaluate it (``command``: recorded).
+    """Fit 𝒱 for the checkpoint ``name`` on the training layouts and evaluate it on the
+    validation layouts (``command``: recorded).
 
     Returns:
         ``(params, metadata)`` of the updated checkpoint.
     """
-    ckpt, setup = agent_envs.load(name)
+    ckpt, setup, env = _resample_env(name, gv_cfg.length, FIT_SPLIT)
     meta = dict(ckpt.metadata)
     activation = meta.get("activation", "relu")
     goal_vectors = jnp.asarray(ckpt.goal_vectors)
-    env = GoalEnv(setup.env, gv_cfg.length, goal_vectors=goal_vectors, on_reach="resample")
     params = dict(ckpt.params)
 
     def value_all(p, base_obs):
         return value_all_goals(p["value"], base_obs, goal_vectors, activation)
 
-    def sample(p, rng, obs):  # the PPO policy (categorical)
-        return jax.random.categorical(rng, nn_apply(p["policy"], obs, activation)).astype(
-            jnp.int32)
-
+    sample = _policy_sample(activation)
     init, one_round = make_goal_value_trainer(env, sample, value_all, gv_cfg, activation)
     gs = init(jax.random.key(gv_cfg.seed))
     start, losses = time.perf_counter(), []
@@ -77,8 +112,9 @@ def refit(name: str, gv_cfg: GoalValueConfig, progress: bool = True,
                   f"{time.perf_counter() - start:.0f} s", flush=True)
     fit_s = time.perf_counter() - start
     params["goal_value"] = jax.device_get(gs.params)
-    report = goal_value_report(env, params, gv_cfg, setup.gamma, activation, sample,
-                               eval_episodes, eval_seed)
+    _, _, env_eval = _resample_env(name, gv_cfg.length, EVAL_SPLIT)
+    report = {**goal_value_report(env_eval, params, gv_cfg, setup.gamma, activation, sample,
+                                  eval_episodes, eval_seed), "layout_split": EVAL_SPLIT}
     meta["config"] = {**meta.get("config", {}), "goal_value": C.to_dict(gv_cfg)}
     meta["goal_value_input"] = gv_cfg.spec.to_dict()
     meta["networks"] = {**meta.get("networks", {}), "goal_value": [
@@ -90,6 +126,7 @@ def refit(name: str, gv_cfg: GoalValueConfig, progress: bool = True,
     meta["training"] = {**meta.get("training", {}), "goal_value_refit": {
         "command": command,
         "how": "𝒱 refit on the shipped policy, critic and Q (gcrl_ltl.retrain_goal_value)",
+        "layout_split": FIT_SPLIT,
         "wall_time_s": round(fit_s, 1), "losses": losses,
         "device": f"{jax.devices()[0].platform}:{jax.devices()[0].device_kind}",
         "versions": versions(),
@@ -107,10 +144,15 @@ def main(argv: Sequence[str] | None = None) -> None:
     p.add_argument("--preset", help="config preset (default: the checkpoint's env)")
     p.add_argument("--out", help="output directory (default: next to the checkpoint)")
     p.add_argument("--eval-episodes", type=int, default=1024)
+    p.add_argument("--evaluate-only", action="store_true",
+                   help="only measure the checkpoint's 𝒱 (validation layouts); writes nothing")
     args = p.parse_args(argv)
     path = agent_envs.resolve(args.agent)
     env_name = ck.read_metadata(path)["env_name"]
     gv_cfg = goal_value_config(args.preset or env_name, args.overrides)
+    if args.evaluate_only:
+        print(_summary(evaluate(args.agent, gv_cfg, args.eval_episodes)))
+        return
     command = " ".join(["python -m gcrl_ltl.retrain_goal_value", args.agent, *args.overrides])
     params, meta = refit(args.agent, gv_cfg, eval_episodes=args.eval_episodes, command=command)
     ckpt = ck.load_checkpoint(path)
