@@ -14,7 +14,8 @@ it (steps at the end of the episode spent inside without a break).
 
 LetterWorld: ``((p | q | r) -> F(s & F(t & F u))) U (v & F w)`` over 8 distinct
 random letters per episode, and every family of the ``paper`` suite. ZoneEnv:
-``FG a`` and ``GF a & GF b`` (1000 steps), and the three finite Table 1 families.
+``FG a``, ``GF a & GF b`` and ``GF a & GF b & GF c`` (1000 steps), and the three
+finite Table 1 families.
 """
 
 from __future__ import annotations
@@ -37,6 +38,17 @@ def implication_tasks(n: int, props: tuple[str, ...], seed: int) -> list[str]:
     """``n`` implication-inside-until tasks over distinct random letters."""
     rng = np.random.default_rng(seed)
     return [pattern_sampler(rng, props, IMPLICATION) for _ in range(n)]
+
+
+def gf3_tasks(n: int, props: tuple[str, ...]) -> list[str]:
+    """``n`` tasks ``GF a & GF b & GF c``: each of the four choices of three of the first
+    four propositions, in each of their cyclic orders' first position, in turn."""
+    out = []
+    for i in range(n):
+        three = [p for k, p in enumerate(props[:4]) if k != i % 4]
+        r = (i // 4) % 3
+        out.append(" & ".join(f"GF {p}" for p in three[r:] + three[:r]))
+    return out
 
 
 def held_zone_stats(traces: np.ndarray, goal: np.ndarray) -> tuple[float, float]:
@@ -128,6 +140,9 @@ def main() -> None:
             pairs = [(props[i % 4], props[(i + 1 + i // 4) % 4]) for i in range(n)]
             gf = [f"GF {p} & GF {q}" for p, q in pairs if p != q]
             compare(agent, "zones", "GF a & GF b", gf, args.seed, 1000, omega="rounds")
+        if chosen("gf3"):
+            compare(agent, "zones", "GF a & GF b & GF c", gf3_tasks(n, props), args.seed, 1000,
+                    omega="rounds")
         for fam in ("zones_avoidance", "zones_avoid_more", "zones_chaining"):
             if chosen(fam):
                 compare(agent, "zones", fam, sample_tasks(fam, n, props, args.seed), args.seed,

@@ -22,7 +22,11 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 from planner.automata.buchi import Buchi, Edge, is_empty
-from planner.automata.degen import degeneralizations
+from planner.automata.degen import (
+    degeneralizations,
+    degeneralize_any_order,
+    degeneralize_each_order,
+)
 from planner.automata.reduce import merge_bisimilar_tgba, reduce_buchi
 from planner.automata.sequences import sequence_automaton
 from planner.automata.tgba import TGBA, build_tgba
@@ -69,10 +73,49 @@ def translate(formula: str | Formula, props: Sequence[str] | None = None) -> Buc
     return call_deep(f._depth, _translate_formula, f, props)
 
 
-def _translate_formula(f: Formula, props: tuple[str, ...]) -> Buchi:
+def translate_any_order(formula: str | Formula, props: Sequence[str] | None = None) -> Buchi:
+    """:func:`translate` for planning: where an accepting SCC tracks several acceptance
+    sets (``GF a & GF b & GF c``), an automaton whose runs may meet them in any order
+    (:func:`planner.automata.degen.degeneralize_any_order`), so that a planner chooses
+    the order of a cycle by its weights as it chooses a prefix; the automaton of
+    :func:`translate` otherwise. Same language, same arguments and errors."""
+    f = parse(formula) if isinstance(formula, str) else formula
+    default = translate(f, props)
+    if _single_order(f, default):
+        return default
+    return call_deep(f._depth, _translate_formula, f, default.props, "any") or default
+
+
+def translate_each_order(formula: str | Formula, props: Sequence[str] | None = None
+                         ) -> tuple[Buchi, ...]:
+    """Automata with the language of ``formula``, one per order in which a run meets the
+    acceptance sets (:func:`planner.automata.degen.degeneralize_each_order`): the most
+    accepting visits over them counts the rounds of ``GF a & GF b & GF c`` made in any
+    one order. Just :func:`translate`'s automaton where the order cannot matter."""
+    f = parse(formula) if isinstance(formula, str) else formula
+    default = translate(f, props)
+    if _single_order(f, default):
+        return (default,)
+    return call_deep(f._depth, _translate_formula, f, default.props, "each") or (default,)
+
+
+def _single_order(f: Formula, b: Buchi) -> bool:
+    """Whether ``f`` (translated to ``b``) is known to need no order of acceptance sets
+    without building its TGBA: an empty automaton, or an F-sequence (or its negation),
+    whose automaton :mod:`planner.automata.sequences` builds directly."""
+    return (b.n_states <= 1 and not b.edges) or sequence_automaton(f, b.props) is not None
+
+
+def _translate_formula(f: Formula, props: tuple[str, ...], variant: str = ""):
+    """:func:`translate` (``variant`` ``""``), ``"any"`` or ``"each"`` order, cached per
+    formula shape; None where the variant is not built."""
     shape, names = _shape(f)
-    return _rename(_translate(shape, tuple(_PLACEHOLDER.format(i) for i in range(len(names)))),
-                   names, props)
+    placeholders = tuple(_PLACEHOLDER.format(i) for i in range(len(names)))
+    if variant == "each":
+        each = _translate_each_order(shape, placeholders)
+        return None if each is None else tuple(_rename(b, names, props) for b in each)
+    b = (_translate_any_order if variant == "any" else _translate)(shape, placeholders)
+    return None if b is None else _rename(b, names, props)
 
 
 _PLACEHOLDER = "p{}"
@@ -117,6 +160,23 @@ def _translate(f: Formula, props: tuple[str, ...]) -> Buchi:
     immutable, and the planner, the monitor and the conjunction split ask for
     the same ones."""
     return _automaton(_drop_trivial_parts(simplify(f), props), props)
+
+
+@lru_cache(maxsize=512)
+def _translate_any_order(f: Formula, props: tuple[str, ...]) -> Buchi | None:
+    """The any-order automaton of a formula shape (trimmed and reduced), or None
+    where the level copies lose no order (see :func:`translate_any_order`)."""
+    g = _drop_trivial_parts(simplify(f), props)
+    b = degeneralize_any_order(merge_bisimilar_tgba(build_tgba(build_vwaa(g, props))))
+    return None if b is None else reduce_buchi(b)
+
+
+@lru_cache(maxsize=512)
+def _translate_each_order(f: Formula, props: tuple[str, ...]) -> tuple[Buchi, ...] | None:
+    """The automata of :func:`translate_each_order` of a formula shape (reduced), or None."""
+    g = _drop_trivial_parts(simplify(f), props)
+    each = degeneralize_each_order(merge_bisimilar_tgba(build_tgba(build_vwaa(g, props))))
+    return None if each is None else tuple(reduce_buchi(b) for b in each)
 
 
 def _automaton(f: Formula, props: tuple[str, ...]) -> Buchi:

@@ -13,7 +13,12 @@ A monitor built from an automaton alone has no automaton of ¬φ: see
 
 For ω-formulas (``GF(a & XF b)``, ``FG a``), :meth:`Monitor.accepting_visits`
 counts progress: the largest number of accepting-state visits of a run of
-the trimmed automaton of φ on the trace.
+the trimmed automaton of φ on the trace. A formula whose automaton meets
+several acceptance sets in a fixed order is counted on one automaton per order
+(:func:`planner.automata.translation.translate_each_order`, the same language),
+the most visits over them: a trace cycling a → c → b makes one round of
+``GF a & GF b & GF c`` per cycle, where the automaton of the order a → b → c alone
+counts one every two cycles.
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ import numpy as np
 
 from planner.automata.buchi import Buchi, is_empty, trim
 from planner.automata.simulation import MAX_PROPS, letters_over
-from planner.automata.translation import translate
+from planner.automata.translation import translate, translate_each_order
 from planner.formulas import negate, parse
 from planner.planning.spec import Spec, checked_props, task_automaton
 
@@ -157,7 +162,8 @@ class Verdicts:
         state of the trimmed automaton of φ; runs must read the whole trace
         (a violated trace has no run and counts 0). For ``FG a`` this is the
         length of the final stretch in ``a``; for ``GF(a & XF b)`` it grows by
-        one per round.
+        one per round, and for ``GF a & GF b & GF c`` by one per round meeting
+        a, b and c in the same order, whichever (module docstring).
 
         Args:
             traces: bool ``[T, P]`` or ``[N, T, P]``.
@@ -227,6 +233,9 @@ class Monitor(Verdicts):
             self.automaton = translate(f, self.props)
             not_phi = translate(negate(f), self.props)
         self._phi = _Runner(self.automaton)
+        # accepting visits: the most over the automata of each order (module docstring)
+        orders = () if self.formula is None else translate_each_order(f, self.props)
+        self._rounds = [self._phi] if len(orders) < 2 else [_Runner(b) for b in orders]
         self._not_phi = None if not_phi is None else _Runner(not_phi)
 
     def _letters(self, traces: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
@@ -264,7 +273,10 @@ class Monitor(Verdicts):
             not_sets = not_phi.start(n)
         verdict = np.zeros(n, np.int8)
         step = np.full(n, -1, np.int64)
-        best = np.where(sets, 0, -1).astype(np.int64)  # accepting visits, -1 = unreachable
+        rounds = self._rounds
+        round_mats = [mats if r is phi else r.matrices(uniq) for r in rounds]
+        # per order: accepting visits of the best run so far, -1 = unreachable
+        best = [np.where(r.start(n), 0, -1).astype(np.int64) for r in rounds]
         stretch = np.full(n, -1, np.int64)  # start of the current accepting stretch
 
         def decide(t: int) -> None:
@@ -287,12 +299,13 @@ class Monitor(Verdicts):
                 decide(t)
             accepting = (sets & phi.accepting).any(1)
             stretch = np.where(accepting, np.where(stretch < 0, t, stretch), -1)
-            best = np.where(m, best[:, :, None], -1).max(1)
-            best = np.where(best >= 0, best + phi.accepting, -1)
+            for k, r in enumerate(rounds):
+                b = np.where(round_mats[k][inv[:, t]], best[k][:, :, None], -1).max(1)
+                best[k] = np.where(b >= 0, b + r.accepting, -1)
         satisfied = verdict == SATISFIED
         ends_accepting = (verdict != VIOLATED) & (stretch >= 0)
         success = satisfied | ends_accepting
         success_step = np.where(satisfied, step, np.where(ends_accepting, stretch, -1))
-        visits = np.maximum(best.max(1, initial=-1), 0)
+        visits = np.maximum(np.max([b.max(1, initial=-1) for b in best], axis=0), 0)
         return Judgement(*(x.reshape(batch) for x in (verdict, step, success, success_step,
                                                         visits)))

@@ -42,7 +42,7 @@ from planner.errors import (
     UnsatisfiableError,
 )
 from planner.planning.graph import GBGraph, Values, build_graph, weights
-from planner.planning.spec import Spec, checked_props, describe, task_automaton
+from planner.planning.spec import Spec, checked_props, describe, planning_automaton
 
 __all__ = [
     "NoExecutablePlanError",
@@ -461,7 +461,7 @@ def _prepare(spec: Spec, props: tuple[str, ...] | None, exclusive: bool,
     node or at the state after some first letter (an agent that reads the initial
     state's label first, then plans from where the automaton is).
     """
-    b = task_automaton(spec, props)
+    b = planning_automaton(spec, props)
     text = describe(spec)
     if is_empty(b):
         raise UnsatisfiableError(f"{text} is unsatisfiable: no behaviour satisfies it")

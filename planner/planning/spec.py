@@ -1,8 +1,9 @@
 """What a task is given as: an LTL formula (text or tree) or a Büchi automaton.
 
-:func:`task_automaton` turns either into the automaton the planner and the
-monitor work on, over a checked proposition order; :func:`checked_props` and
-:func:`automaton_props` check that order.
+:func:`task_automaton` turns either into the automaton the monitor works on,
+:func:`planning_automaton` into the one the planner works on (the same language; a
+formula's acceptance sets may be met in any order), over a checked proposition
+order; :func:`checked_props` and :func:`automaton_props` check that order.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from planner.automata.buchi import Buchi, with_props
-from planner.automata.translation import translate
+from planner.automata.translation import translate, translate_any_order
 from planner.errors import UnknownPropositionError
 from planner.formulas import Formula, atomic_propositions, parse, to_string
 
@@ -73,3 +74,18 @@ def task_automaton(spec: Spec, props: Sequence[str] | None) -> Buchi:
         return with_props(spec, automaton_props(spec, props))
     f = parse(spec) if isinstance(spec, str) else spec
     return translate(f, checked_props(f, props))
+
+
+def planning_automaton(spec: Spec, props: Sequence[str] | None) -> Buchi:
+    """:func:`task_automaton` for the planner: a formula whose automaton tracks several
+    acceptance sets (``GF a & GF b & GF c``) gets the automaton that meets them in any
+    order (:func:`planner.automata.translation.translate_any_order`), so that the
+    cycle's order is chosen by the values; an automaton is taken as given.
+
+    Raises:
+        as :func:`task_automaton`.
+    """
+    if isinstance(spec, Buchi):
+        return task_automaton(spec, props)
+    f = parse(spec) if isinstance(spec, str) else spec
+    return translate_any_order(f, checked_props(f, props))
