@@ -104,9 +104,10 @@ class RunResult:
         return float(self.discounted_return.mean())
 
     def _replace_scalars_only(self) -> RunResult:
-        """This result without its traces, positions, plans and layouts (memory)."""
-        return dataclasses.replace(self, traces=self.traces[:0], positions=self.positions[:0],
-                                   plans=(), layouts={})
+        """This result without its traces, positions, plans and layouts (memory): the
+        empty arrays are new ones, not views that would keep the batch's buffers alive."""
+        return dataclasses.replace(self, traces=_empty_like(self.traces),
+                                   positions=_empty_like(self.positions), plans=(), layouts={})
 
     @staticmethod
     def combine(parts: Sequence[RunResult], formulas: tuple[str, ...]) -> RunResult:
@@ -146,6 +147,7 @@ class LTLAgent:
         self.activation = activation
         self.goal_value_spec = goal_value_spec or GoalValueSpec()
         self._table = jax.jit(self._values_table)
+        self._reset = jax.jit(jax.vmap(self.env.reset))  # one jit: compiled once per shape
         self._chunks: dict[int, Any] = {}
         self._segments: dict[int, Any] = {}
 
@@ -312,11 +314,9 @@ class LTLAgent:
                        execution=execution, avoid_margin=avoid_margin)
         n = len(formulas)
         if initial_state is not None or n <= batch_size:
-            keys = None if initial_state is not None else jax.random.split(
-                jax.random.PRNGKey(seed), n)
+            keys = None if initial_state is not None else episode_keys(seed, 0, n)
             return self._run_batch(formulas, seed, keys, initial_state,
                                    np.random.default_rng(seed), 1, **options)
-        keys = jax.random.split(jax.random.PRNGKey(seed), n)
         rng = np.random.default_rng(seed)
         starts = range(0, n, batch_size)
         bar = None
@@ -327,8 +327,8 @@ class LTLAgent:
         parts = []
         for b, lo in enumerate(starts):
             hi = min(lo + batch_size, n)
-            r = self._run_batch(formulas[lo:hi], seed, keys[lo:hi], None, rng, 1 + b,
-                                **options)
+            r = self._run_batch(formulas[lo:hi], seed, episode_keys(seed, lo, hi), None, rng,
+                                1 + b, **options)
             parts.append(r if b == 0 else r._replace_scalars_only())
             if bar is not None:
                 bar.update(hi - lo)
@@ -349,7 +349,7 @@ class LTLAgent:
         timeout = self.setup.timeout if timeout is None else int(timeout)
         sigma = jnp.float32(self.setup.sigma if sigma is None else sigma)
         if initial_state is None:
-            state = jax.jit(jax.vmap(self.env.reset))(keys)
+            state = self._reset(keys)
         else:
             state = initial_state
         layouts = {k: np.asarray(v) for k, v in self.setup.layout(state).items()}
@@ -419,6 +419,33 @@ class LTLAgent:
         ret = np.where(success, self.setup.gamma ** np.maximum(steps, 0), 0.0)
         return RunResult(formulas, verdicts, success, steps, ret, visits, traces, positions,
                          tuple(plans), layouts, self.props, seed)
+
+
+def _empty_like(a: np.ndarray) -> np.ndarray:
+    """A fresh ``[0, ...]`` array of ``a``'s trailing shape and dtype (owns no buffer)."""
+    return np.empty((0,) + a.shape[1:], a.dtype)
+
+
+def episode_keys(seed: int, lo: int, hi: int) -> jax.Array:
+    """Reset keys of episodes ``lo … hi - 1``: rows ``lo:hi`` of
+    ``jax.random.split(PRNGKey(seed), N)`` for any ``N ≥ hi``, without the other rows.
+
+    Under JAX's partitionable Threefry (``jax_threefry_partitionable``, the default)
+    row ``i`` of a split is ``fold_in(key, i)``, whatever ``N``; otherwise the rows
+    depend on ``N`` and are cut from a split of ``hi`` keys.
+
+    Returns:
+        uint32 ``[hi - lo, 2]`` raw keys.
+    """
+    key = jax.random.PRNGKey(seed)
+    if not jax.config.jax_threefry_partitionable:
+        return jax.random.split(key, hi)[lo:hi]
+    return _fold_in_range(key, jnp.arange(lo, hi, dtype=jnp.uint32))
+
+
+@jax.jit
+def _fold_in_range(key: jax.Array, index: jax.Array) -> jax.Array:
+    return jax.vmap(jax.random.fold_in, (None, 0))(key, index)
 
 
 @functools.lru_cache(maxsize=256)
