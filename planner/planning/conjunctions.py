@@ -332,9 +332,12 @@ class ConjunctionMonitor(Verdicts):
         self.formula, self.props = f, tuple(props)
         self.monitors = [Monitor(p, self.props) for p in parts]
 
-    def judge(self, traces: np.ndarray) -> Judgement:
-        """What :meth:`Monitor.judge` says, combined over the conjuncts."""
-        parts = [m.judge(traces) for m in self.monitors]
+    def runs(self) -> tuple[Monitor, ...]:
+        """The conjuncts' monitors (:func:`planner.planning.monitor.judge_batch`)."""
+        return tuple(self.monitors)
+
+    def combine(self, parts: Sequence[Judgement]) -> Judgement:
+        """What :meth:`Monitor.judge` says, combined over the conjuncts' judgements."""
         verdicts = np.stack([j.verdict for j in parts])
         steps = np.stack([j.verdict_step for j in parts])
         satisfied = (verdicts == SATISFIED).all(0)

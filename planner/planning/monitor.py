@@ -11,6 +11,10 @@ satisfies φ, and an empty set of ¬φ-states means none violates it.
 A monitor built from an automaton alone has no automaton of ¬φ: see
 :class:`Monitor` for what it can still say.
 
+:func:`judge_batch` judges a batch of traces each with its own monitor in one walk
+over time (the state sets of all traces, padded to a few sizes, advance together):
+what an agent needs for a batch of episodes with different tasks.
+
 For ω-formulas (``GF(a & XF b)``, ``FG a``), :meth:`Monitor.accepting_visits`
 counts progress: the largest number of accepting-state visits of a run of
 the trimmed automaton of φ on the trace.
@@ -122,8 +126,25 @@ class Verdicts:
     """The monitor's questions, all answered from ``judge(traces) -> Judgement``
     (which subclasses define)."""
 
+    props: tuple[str, ...]
+
     def judge(self, traces: np.ndarray) -> Judgement:
-        """Everything said about each trace of ``traces`` (``[T, P]`` or ``[N, T, P]``)."""
+        """Everything said about each trace of ``traces`` (``[T, P]`` or ``[N, T, P]``).
+
+        Returns:
+            A :class:`Judgement` of arrays of the batch shape (``()`` or ``[N]``).
+        """
+        t, batch = _as_batch(traces, self.props)
+        j = judge_batch([self] * t.shape[0], t)
+        return Judgement(*(x.reshape(batch) for x in j))
+
+    def runs(self) -> tuple[Monitor, ...]:
+        """The exact monitors whose judgements :meth:`combine` turns into this one's."""
+        raise NotImplementedError
+
+    def combine(self, parts: Sequence[Judgement]) -> Judgement:
+        """This monitor's judgement from those of :meth:`runs` on the same traces
+        (``parts[k]``: run ``k``'s, arrays ``[N]``)."""
         raise NotImplementedError
 
     def evaluate(self, traces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -229,70 +250,160 @@ class Monitor(Verdicts):
         self._phi = _Runner(self.automaton)
         self._not_phi = None if not_phi is None else _Runner(not_phi)
 
-    def _letters(self, traces: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
-        """The distinct letters ``[U]`` (int64 masks), each position's index into
-        them ``[N, T]``, and the batch shape (``()`` or ``(N,)``)."""
-        t = np.asarray(traces, dtype=bool)
-        if t.ndim not in (2, 3) or t.shape[-1] != len(self.props):
-            raise ValueError(
-                f"traces must be bool [T, P] or [N, T, P] with P = {len(self.props)} "
-                f"({', '.join(self.props)}), got shape {t.shape}"
-            )
-        batch = t.shape[:-2]
-        t = t.reshape((int(np.prod(batch)),) + t.shape[-2:])
-        weights = np.left_shift(np.int64(1), np.arange(t.shape[-1], dtype=np.int64))
-        letters = (t.astype(np.int64) * weights).sum(-1)
-        uniq, inv = np.unique(letters, return_inverse=True)
-        return uniq, inv.reshape(letters.shape), batch
+    def runs(self) -> tuple[Monitor, ...]:
+        return (self,)
 
-    def judge(self, traces: np.ndarray) -> Judgement:
-        """Everything the monitor says about each trace, in one pass over the trace.
+    def combine(self, parts: Sequence[Judgement]) -> Judgement:
+        return parts[0]
 
-        Args:
-            traces: bool ``[T, P]`` or ``[N, T, P]``, columns in ``props`` order.
 
-        Returns:
-            A :class:`Judgement` of arrays of the batch shape (``()`` or ``[N]``).
-        """
-        uniq, inv, batch = self._letters(traces)
-        n, t_len = inv.shape
-        phi, not_phi = self._phi, self._not_phi
-        mats = phi.matrices(uniq)
-        sets = phi.start(n)
+def _as_batch(traces: np.ndarray, props: tuple[str, ...]) -> tuple[np.ndarray, tuple[int, ...]]:
+    """bool ``[N, T, P]`` traces and the batch shape (``()`` for one ``[T, P]`` trace)."""
+    t = np.asarray(traces, dtype=bool)
+    if t.ndim not in (2, 3) or t.shape[-1] != len(props):
+        raise ValueError(
+            f"traces must be bool [T, P] or [N, T, P] with P = {len(props)} "
+            f"({', '.join(props)}), got shape {t.shape}"
+        )
+    batch = t.shape[:-2]
+    return t.reshape((int(np.prod(batch)),) + t.shape[-2:]), batch
+
+
+def judge_batch(monitors: Sequence[Verdicts], traces: np.ndarray) -> Judgement:
+    """Judge trace ``i`` with ``monitors[i]``, all traces in one walk over time.
+
+    The same as ``monitors[i].judge(traces[i])`` for every ``i``; the runs of every
+    monitor (one automaton pair per :class:`Monitor`, one per conjunct of a
+    :class:`~planner.planning.conjunctions.ConjunctionMonitor`) advance together as
+    padded state sets, grouped by size.
+
+    Args:
+        monitors: ``N`` monitors over the same propositions (repeats share their work).
+        traces: bool ``[N, T, P]``, columns in the monitors' ``props`` order.
+
+    Returns:
+        A :class:`Judgement` of arrays ``[N]``.
+    """
+    n = len(monitors)
+    if n == 0:
+        return _empty_judgement()
+    props = monitors[0].props
+    if any(m.props != props for m in monitors):
+        raise ValueError("judge_batch needs monitors over the same propositions")
+    t, _ = _as_batch(traces, props)
+    if t.shape[0] != n:
+        raise ValueError(f"{n} monitors for {t.shape[0]} traces")
+    weights = np.left_shift(np.int64(1), np.arange(t.shape[-1], dtype=np.int64))
+    letters = (t.astype(np.int64) * weights).sum(-1)  # [N, T]
+    groups: dict[int, tuple[Verdicts, list[int]]] = {}
+    for i, m in enumerate(monitors):
+        groups.setdefault(id(m), (m, []))[1].append(i)
+    pairs: list[_Runner | None] = []  # (φ, ¬φ) runners of each distinct exact monitor
+    pair_of: dict[int, int] = {}
+    which, trace_of = [], []
+    for m, idx in groups.values():
+        for run in m.runs():
+            if id(run) not in pair_of:
+                pair_of[id(run)] = len(pairs)
+                pairs.append((run._phi, run._not_phi))
+            which.append(np.full(len(idx), pair_of[id(run)]))
+            trace_of.append(np.asarray(idx))
+    flat = _walk(pairs, np.concatenate(which), letters[np.concatenate(trace_of)])
+    out = [np.empty(n, dtype) for dtype in (np.int8, np.int64, bool, np.int64, np.int64)]
+    row = 0
+    for m, idx in groups.values():
+        parts = []
+        for _ in m.runs():
+            parts.append(Judgement(*(x[row:row + len(idx)] for x in flat)))
+            row += len(idx)
+        for o, x in zip(out, m.combine(parts), strict=True):
+            o[idx] = x
+    return Judgement(*out)
+
+
+def _empty_judgement() -> Judgement:
+    return Judgement(np.zeros(0, np.int8), np.zeros(0, np.int64), np.zeros(0, bool),
+                     np.zeros(0, np.int64), np.zeros(0, np.int64))
+
+
+def _walk(pairs: Sequence[tuple[_Runner, _Runner | None]], which: np.ndarray,
+          letters: np.ndarray) -> Judgement:
+    """Run ``R`` traces through their automata, grouped by padded state count.
+
+    Args:
+        pairs: ``K`` distinct ``(φ, ¬φ)`` runners (¬φ None: no complement automaton).
+        which: int ``[R]`` each trace's pair; letters: int64 ``[R, T]`` letter masks.
+
+    Returns:
+        A :class:`Judgement` of arrays ``[R]``.
+    """
+    size = np.array([max(p.n, 0 if q is None else q.n, 1) for p, q in pairs])
+    bucket = 1 << np.ceil(np.log2(size)).astype(np.int64)  # few padded shapes
+    out = [np.empty(len(which), dtype) for dtype in (np.int8, np.int64, bool, np.int64, np.int64)]
+    for b in np.unique(bucket[which]) if len(which) else []:
+        rows = np.flatnonzero(bucket[which] == b)
+        members = np.unique(which[rows])
+        local = np.searchsorted(members, which[rows])
+        j = _walk_padded([pairs[k] for k in members], local, letters[rows], int(b))
+        for o, x in zip(out, j, strict=True):
+            o[rows] = x
+    return Judgement(*out)
+
+
+def _walk_padded(pairs: Sequence[tuple[_Runner, _Runner | None]], which: np.ndarray,
+                 letters: np.ndarray, s: int) -> Judgement:
+    """:func:`_walk` for pairs of at most ``s`` states each: the state sets of every
+    trace advance together, one letter per step (padded states are never entered)."""
+    n, t_len = letters.shape
+    uniq, inv = np.unique(letters, return_inverse=True)
+    inv = inv.reshape(letters.shape)
+    k, u = len(pairs), len(uniq)
+    mats = np.zeros((k, u, s, s), bool)
+    not_mats = np.zeros((k, u, s, s), bool)
+    accepting = np.zeros((k, s), bool)
+    universal = np.zeros((k, s), bool)
+    start = np.zeros((k, s), bool)
+    not_start = np.zeros((k, s), bool)
+    has_not = np.zeros(k, bool)
+    for i, (phi, not_phi) in enumerate(pairs):
+        mats[i, :, : phi.n, : phi.n] = phi.matrices(uniq)
+        accepting[i, : phi.n] = phi.accepting
+        universal[i, : phi.n] = phi.universal
+        start[i, : phi.n] = phi.start(1)[0]
         if not_phi is not None:
-            not_mats = not_phi.matrices(uniq)
-            not_sets = not_phi.start(n)
-        verdict = np.zeros(n, np.int8)
-        step = np.full(n, -1, np.int64)
-        best = np.where(sets, 0, -1).astype(np.int64)  # accepting visits, -1 = unreachable
-        stretch = np.full(n, -1, np.int64)  # start of the current accepting stretch
+            has_not[i] = True
+            not_mats[i, :, : not_phi.n, : not_phi.n] = not_phi.matrices(uniq)
+            not_start[i, : not_phi.n] = not_phi.start(1)[0]
+    acc, univ, with_not = accepting[which], universal[which], has_not[which]
+    sets, not_sets = start[which], not_start[which]
+    verdict = np.zeros(n, np.int8)
+    step = np.full(n, -1, np.int64)
+    best = np.where(sets, 0, -1).astype(np.int64)  # accepting visits, -1 = unreachable
+    stretch = np.full(n, -1, np.int64)  # start of the current accepting stretch
 
-        def decide(t: int) -> None:
-            new = (verdict == UNDECIDED) & ~sets.any(1)
-            verdict[new], step[new] = VIOLATED, t
-            if not_phi is not None:  # no continuation violates the formula
-                done = ~not_sets.any(1)
-            else:  # a state from which every continuation is accepted
-                done = (sets & phi.universal).any(1)
-            new = (verdict == UNDECIDED) & done
-            verdict[new], step[new] = SATISFIED, t
+    def decide(t: int) -> None:
+        new = (verdict == UNDECIDED) & ~sets.any(1)
+        verdict[new], step[new] = VIOLATED, t
+        # with ¬φ: no continuation violates the formula; without: a state from
+        # which every continuation is accepted
+        done = np.where(with_not, ~not_sets.any(1), (sets & univ).any(1))
+        new = (verdict == UNDECIDED) & done
+        verdict[new], step[new] = SATISFIED, t
 
-        decide(0)
-        for t in range(t_len):
-            m = mats[inv[:, t]]
-            sets = (sets[:, :, None] & m).any(1)
-            if (verdict == UNDECIDED).any():
-                if not_phi is not None:
-                    not_sets = (not_sets[:, :, None] & not_mats[inv[:, t]]).any(1)
-                decide(t)
-            accepting = (sets & phi.accepting).any(1)
-            stretch = np.where(accepting, np.where(stretch < 0, t, stretch), -1)
-            best = np.where(m, best[:, :, None], -1).max(1)
-            best = np.where(best >= 0, best + phi.accepting, -1)
-        satisfied = verdict == SATISFIED
-        ends_accepting = (verdict != VIOLATED) & (stretch >= 0)
-        success = satisfied | ends_accepting
-        success_step = np.where(satisfied, step, np.where(ends_accepting, stretch, -1))
-        visits = np.maximum(best.max(1, initial=-1), 0)
-        return Judgement(*(x.reshape(batch) for x in (verdict, step, success, success_step,
-                                                        visits)))
+    decide(0)
+    for t in range(t_len):
+        m = mats[which, inv[:, t]]
+        sets = (sets[:, :, None] & m).any(1)
+        if (verdict == UNDECIDED).any():
+            not_sets = (not_sets[:, :, None] & not_mats[which, inv[:, t]]).any(1)
+            decide(t)
+        accepting_now = (sets & acc).any(1)
+        stretch = np.where(accepting_now, np.where(stretch < 0, t, stretch), -1)
+        best = np.where(m, best[:, :, None], -1).max(1)
+        best = np.where(best >= 0, best + acc, -1)
+    satisfied = verdict == SATISFIED
+    ends_accepting = (verdict != VIOLATED) & (stretch >= 0)
+    success = satisfied | ends_accepting
+    success_step = np.where(satisfied, step, np.where(ends_accepting, stretch, -1))
+    visits = np.maximum(best.max(1, initial=-1), 0)
+    return Judgement(verdict, step, success, success_step, visits)

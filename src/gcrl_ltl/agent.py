@@ -54,7 +54,7 @@ from planner.planning.conjunctions import (
     monitor_for,
     planner_for,
 )
-from planner.planning.monitor import Monitor
+from planner.planning.monitor import Monitor, judge_batch
 from planner.planning.search import NoExecutablePlanError, Plan, Planner
 
 
@@ -406,19 +406,13 @@ class LTLAgent:
         return plans, plan_arrays.stack(plans), ptr, np.where(kept, plan_starts, sources)
 
     def _judge(self, formulas, traces, positions, plans, layouts, seed) -> RunResult:
-        n = len(formulas)
-        verdicts = np.zeros(n, np.int8)
-        success = np.zeros(n, bool)
-        steps = np.full(n, -1, np.int64)
-        visits = np.zeros(n, np.int64)
-        for f in set(formulas):
-            idx = np.array([i for i, g in enumerate(formulas) if g == f])
-            j = _monitor(f, self.props).judge(traces[idx])
-            verdicts[idx], success[idx], steps[idx] = j.verdict, j.success, j.success_step
-            visits[idx] = j.accepting_visits
-        ret = np.where(success, self.setup.gamma ** np.maximum(steps, 0), 0.0)
-        return RunResult(formulas, verdicts, success, steps, ret, visits, traces, positions,
-                         tuple(plans), layouts, self.props, seed)
+        """Judge every trace ``[N, T + 1, P]`` by its formula's monitor (one walk for all)."""
+        monitors = {f: _monitor(f, self.props) for f in dict.fromkeys(formulas)}
+        j = judge_batch([monitors[f] for f in formulas], traces)
+        ret = np.where(j.success, self.setup.gamma ** np.maximum(j.success_step, 0), 0.0)
+        return RunResult(formulas, j.verdict, j.success, j.success_step, ret,
+                         j.accepting_visits, traces, positions, tuple(plans), layouts,
+                         self.props, seed)
 
 
 def _empty_like(a: np.ndarray) -> np.ndarray:
