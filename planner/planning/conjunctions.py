@@ -63,11 +63,17 @@ BEAM_WIDTH = 256
 
 
 # ------------------------------------------------------------------ conjuncts
-@lru_cache(maxsize=512)
+@lru_cache(maxsize=4096)
+def _parsed(formula: str | Formula) -> Formula:
+    """The parsed formula of a text (once per text; a formula as it is)."""
+    return parse(formula) if isinstance(formula, str) else formula
+
+
+@lru_cache(maxsize=4096)
 def _conjuncts(formula: str | Formula, props: tuple[str, ...]):
     """``(formula, conjuncts, automata)`` when the conjunction is too large to
     translate whole, else ``(formula, None, None)``."""
-    f = parse(formula) if isinstance(formula, str) else formula
+    f = _parsed(formula)
     checked_props(f, props)
     g = simplify(f)
     if not isinstance(g, And):
@@ -110,20 +116,42 @@ def _idle_accepting(b: Buchi) -> frozenset[int]:
 
 def _component(b: Buchi) -> _Component:
     """Subset construction of ``b`` over the single-proposition letters, with the
-    ``∅`` letters after each letter folded in; state 0 is the start."""
-    letters = [0] + [1 << i for i in range(len(b.props))]
+    ``∅`` letters after each letter folded in; state 0 is the start.
 
-    def settle(states: frozenset[int]) -> frozenset[int] | None:
+    Sets of states are int bit masks (bit ``q``: state ``q``), stepped through
+    per-letter successor masks of each state; the subsets are numbered in the order
+    a breadth-first search over the letters ``∅, p_0 … p_{P-1}`` finds them.
+    """
+    letters = [0] + [1 << i for i in range(len(b.props))]
+    succ = [[0] * max(b.n_states, b.init + 1) for _ in letters]  # [c][q]: q's successors
+    for e in b.edges:
+        for c, letter in enumerate(letters):
+            if e.enabled(letter):
+                succ[c][e.src] |= 1 << e.dst
+    stepped: dict[tuple[int, int], int] = {}
+
+    def step(states: int, c: int) -> int:
+        key = (states, c)
+        if key not in stepped:
+            after, rest, row = 0, states, succ[c]
+            while rest:
+                low = rest & -rest
+                after |= row[low.bit_length() - 1]
+                rest ^= low
+            stepped[key] = after
+        return stepped[key]
+
+    def settle(states: int) -> int | None:
         seen = []
         while states not in seen:
             seen.append(states)
-            after = b.successors(states, 0)
+            after = step(states, 0)
             if after == states:
                 return states
             states = after
         return None  # ∅ letters cycle between sets: no state to travel in
 
-    start = settle(frozenset([b.init]))
+    start = settle(1 << b.init)
     if not start:
         raise NoExecutablePlanError("a conjunct has no run on empty letters")
     index = {start: 0}
@@ -132,8 +160,8 @@ def _component(b: Buchi) -> _Component:
     while len(rows) < len(order):
         states = order[len(rows)]
         row = []
-        for letter in letters:
-            after = settle(b.successors(states, letter))
+        for c in range(len(letters)):
+            after = settle(step(states, c))
             if not after:
                 row.append(-1)
                 continue
@@ -142,7 +170,7 @@ def _component(b: Buchi) -> _Component:
                 order.append(after)
             row.append(index[after])
         rows.append(row)
-    ok = _idle_accepting(b)
+    ok = sum(1 << q for q in _idle_accepting(b))
     idle_ok = np.array([bool(s & ok) for s in order])
     return _Component(np.array(rows, np.int32), idle_ok)
 
@@ -354,7 +382,12 @@ class ConjunctionMonitor(Verdicts):
 
 # ------------------------------------------------------------------ choice
 def _props_of(formula: str | Formula, props: Sequence[str] | None) -> tuple[str, ...]:
-    return checked_props(parse(formula) if isinstance(formula, str) else formula, props)
+    return _checked_props(formula, None if props is None else tuple(props))
+
+
+@lru_cache(maxsize=4096)
+def _checked_props(formula: str | Formula, props: tuple[str, ...] | None) -> tuple[str, ...]:
+    return checked_props(_parsed(formula), props)
 
 
 def planner_for(formula: Spec, props: Sequence[str] | None = None, *,
@@ -375,7 +408,7 @@ def planner_for(formula: Spec, props: Sequence[str] | None = None, *,
     return Planner(formula, props, exclusive=exclusive, omega=omega, every_state=every_state)
 
 
-@lru_cache(maxsize=256)
+@lru_cache(maxsize=4096)
 def _conjunction_planner(formula, props, exclusive, omega) -> ConjunctionPlanner:
     return ConjunctionPlanner(formula, props, exclusive=exclusive, omega=omega)
 

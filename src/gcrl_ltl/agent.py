@@ -442,6 +442,6 @@ def _fold_in_range(key: jax.Array, index: jax.Array) -> jax.Array:
     return jax.vmap(jax.random.fold_in, (None, 0))(key, index)
 
 
-@functools.lru_cache(maxsize=256)
+@functools.lru_cache(maxsize=4096)  # a batch's distinct tasks (<= 4096 episodes)
 def _monitor(formula: str, props: tuple[str, ...]) -> Monitor | ConjunctionMonitor:
     return monitor_for(formula, props)

@@ -105,7 +105,7 @@ def default_margin(sigma: float) -> float:
     return -2.0 * math.log(sigma)
 
 
-@functools.lru_cache(maxsize=512)
+@functools.lru_cache(maxsize=4096)  # a batch's distinct tasks (<= 4096 episodes)
 def tracked_planner(formula: str, props: tuple[str, ...], exclusive: bool,
                     omega: float) -> tuple[Any, Tracker | None, np.ndarray | None]:
     """``(planner, tracker, node_states)`` of a task for tracked execution; the tracker
