@@ -43,9 +43,13 @@ def _writable(option: str, path: str) -> None:
 
 def _load_agent(name: str):
     """The agent of a checkpoint; a missing one is a usage error (exit 2), a damaged or
-    inconsistent file a failure (exit 1)."""
+    inconsistent file a failure (exit 1). Turns on the persistent compilation cache
+    (:mod:`gcrl_ltl.compile_cache`) for the rollout that follows."""
+    from gcrl_ltl import compile_cache
     from gcrl_ltl.agent import LTLAgent
     from gcrl_ltl.checkpoint import CheckpointMismatchError
+
+    compile_cache.enable()
 
     try:
         return LTLAgent.load(name)
