@@ -14,11 +14,14 @@ settings (``JAX_COMPILATION_CACHE_DIR``) is kept.
 
 from __future__ import annotations
 
+import importlib.util
 import os
 from pathlib import Path
 
 ENV = "GCRL_LTL_COMPILE_CACHE"
-#: Most bytes the cache keeps on disk (JAX evicts the least recently used entries).
+#: Most bytes the cache keeps on disk where the ``filelock`` package is installed (JAX
+#: then evicts the least recently used entries; without it JAX cannot bound the size:
+#: a depth-15 row writes about 3 MB).
 MAX_BYTES = 512 * 2**20
 _OFF = ("", "0", "off", "false", "no")
 
@@ -49,7 +52,8 @@ def enable(environ: dict[str, str] | None = None) -> Path | None:
         return None
     _set_jax("jax_compilation_cache_dir", str(path))
     _set_jax("jax_persistent_cache_min_compile_time_secs", 0.0)
-    _set_jax("jax_compilation_cache_max_size", MAX_BYTES)
+    if importlib.util.find_spec("filelock") is not None:  # JAX needs it to evict
+        _set_jax("jax_compilation_cache_max_size", MAX_BYTES)
     return path
 
 
