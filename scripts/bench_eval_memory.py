@@ -4,9 +4,11 @@
 
 For each N: ``agent.run(formula, episodes=N, batch_size=B)`` in a fresh agent of the
 same process, the RSS (``/proc/self/status`` VmRSS) after every batch, and the
-least-squares slope of RSS against episodes over the batches after ``--skip`` warm-up
-batches (bytes per episode; the per-episode results kept are 26 bytes). A run whose
-batches release their traces, positions and plans shows a slope near 26 whatever N.
+least-squares slope of RSS against episodes over the full batches after ``--skip``
+warm-up batches (bytes per episode; the per-episode results kept are 26 bytes). A
+smaller last batch is left out of the slope: its new shapes compile the rollout once
+more (a one-off step, not growth). A run whose batches release their traces, positions
+and plans shows a slope near 26 whatever N.
 """
 
 from __future__ import annotations
@@ -62,7 +64,7 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, nargs="+", default=[20_000, 100_000, 200_000])
     ap.add_argument("--batch-size", type=int, default=4096)
     ap.add_argument("--skip", type=int, default=2, help="warm-up batches left out of the slope")
-    ap.add_argument("--every", type=int, default=5, help="print every k-th batch")
+    ap.add_argument("--every", type=int, default=1, help="print every k-th batch")
     args = ap.parse_args()
 
     from gcrl_ltl.agent import LTLAgent
@@ -74,11 +76,13 @@ def main() -> None:
             if k % args.every == 0 or k == len(done) - 1:
                 print(f"N={n} batch {k + 1}/{len(done)} episodes {done[k]} "
                       f"rss {rss[k] / 2**20:.1f} MiB", flush=True)
-        fit = slope(done[args.skip:], rss[args.skip:])
+        full = np.diff(done, prepend=0) == args.batch_size
+        keep = np.flatnonzero(full)[args.skip:]
+        fit = slope(done[keep], rss[keep])
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**10
         print(f"N={n}: {len(done)} batches in {seconds:.1f} s, rss {rss[0] / 2**20:.1f} -> "
-              f"{rss[-1] / 2**20:.1f} MiB, slope {fit:.1f} bytes/episode after batch "
-              f"{args.skip}, peak rss so far {peak:.1f} MiB", flush=True)
+              f"{rss[-1] / 2**20:.1f} MiB, slope {fit:.1f} bytes/episode over {len(keep)} full "
+              f"batches after {args.skip}, peak rss so far {peak:.1f} MiB", flush=True)
 
 
 if __name__ == "__main__":
