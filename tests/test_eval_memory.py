@@ -46,3 +46,26 @@ def test_reset_is_compiled_once_per_batch_shape(agent):
                      agent.goal_value_spec)
     fresh.run("F a", episodes=7, seed=0, timeout=3, batch_size=3, progress=False)
     assert fresh._reset._cache_size() == 2  # batches of 3, 3 and 1 episodes
+
+
+def test_padded_tracking_tables_change_no_episode(agent, monkeypatch):
+    from gcrl_ltl import execution
+
+    formulas = ["F(a & F(b & F(c & F d)))", "!a U (b & (!c U d))", "F a & G !b"] * 3
+    padded = agent.run_tasks(formulas, seed=4, timeout=30)
+    shapes = []
+    tables = execution.tables
+
+    def exact(trackers, n_columns):  # the tables unpadded, as before
+        t = tables(trackers, n_columns)
+        d = max([k.next.shape[0] for k in trackers if k is not None] + [1])
+        s = max([k.states.shape[1] for k in trackers if k is not None] + [1])
+        shapes.append((t.next.shape[1], t.states.shape[2], d, s))
+        return execution.Tables(t.next[:, :d], t.states[:, :d, :s], t.dead)
+
+    monkeypatch.setattr(execution, "tables", exact)
+    plain = agent.run_tasks(formulas, seed=4, timeout=30)
+    (pd, ps, d, s), = shapes
+    assert (pd, ps) != (d, s) and pd & (pd - 1) == 0 and ps & (ps - 1) == 0
+    for name in ("verdicts", "success", "steps", "accepting_visits", "traces", "positions"):
+        np.testing.assert_array_equal(getattr(padded, name), getattr(plain, name), err_msg=name)

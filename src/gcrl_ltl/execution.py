@@ -118,9 +118,11 @@ def tracked_planner(formula: str, props: tuple[str, ...], exclusive: bool,
 
 
 def tables(trackers: Sequence[Tracker | None], n_columns: int) -> Tables:
-    """Pad the trackers of a batch into :class:`Tables` (an untracked task: one row)."""
-    d = max([t.next.shape[0] for t in trackers if t is not None] + [1])
-    s = max([t.states.shape[1] for t in trackers if t is not None] + [1])
+    """Pad the trackers of a batch into :class:`Tables` (an untracked task: one row), to
+    powers of two of subsets and states: batches of other tasks reuse the compiled
+    rollout (padded rows are never reached, padded states never set)."""
+    d = _bucket(max([t.next.shape[0] for t in trackers if t is not None] + [1]))
+    s = _bucket(max([t.states.shape[1] for t in trackers if t is not None] + [1]))
     nxt = np.zeros((len(trackers), d, n_columns), np.int32)
     states = np.zeros((len(trackers), d, s), bool)
     dead = np.full(len(trackers), -1, np.int32)
