@@ -19,7 +19,19 @@ def test_episode_keys_are_the_rows_of_one_split(seed):
     n = 1000
     whole = np.asarray(jax.random.split(jax.random.PRNGKey(seed), n))
     for lo, hi in ((0, n), (0, 1), (333, 700), (999, 1000)):
-        np.testing.assert_array_equal(np.asarray(episode_keys(seed, lo, hi)), whole[lo:hi])
+        np.testing.assert_array_equal(np.asarray(episode_keys(seed, lo, hi, n)), whole[lo:hi])
+
+
+def test_episode_keys_without_partitionable_threefry_are_cut_from_the_whole_split():
+    before = jax.config.jax_threefry_partitionable
+    jax.config.update("jax_threefry_partitionable", False)
+    try:
+        whole = np.asarray(jax.random.split(jax.random.PRNGKey(5), 10))
+        np.testing.assert_array_equal(np.asarray(episode_keys(5, 4, 7, 10)), whole[4:7])
+        assert not (np.asarray(jax.random.split(jax.random.PRNGKey(5), 7))[4:7]
+                    == whole[4:7]).all()  # the rows depend on n here
+    finally:
+        jax.config.update("jax_threefry_partitionable", before)
 
 
 def test_batches_after_the_first_keep_only_fresh_empty_arrays(agent, monkeypatch):

@@ -314,7 +314,7 @@ class LTLAgent:
                        execution=execution, avoid_margin=avoid_margin)
         n = len(formulas)
         if initial_state is not None or n <= batch_size:
-            keys = None if initial_state is not None else episode_keys(seed, 0, n)
+            keys = None if initial_state is not None else episode_keys(seed, 0, n, n)
             return self._run_batch(formulas, seed, keys, initial_state,
                                    np.random.default_rng(seed), 1, **options)
         rng = np.random.default_rng(seed)
@@ -327,7 +327,7 @@ class LTLAgent:
         parts = []
         for b, lo in enumerate(starts):
             hi = min(lo + batch_size, n)
-            r = self._run_batch(formulas[lo:hi], seed, episode_keys(seed, lo, hi), None, rng,
+            r = self._run_batch(formulas[lo:hi], seed, episode_keys(seed, lo, hi, n), None, rng,
                                 1 + b, **options)
             parts.append(r if b == 0 else r._replace_scalars_only())
             if bar is not None:
@@ -420,20 +420,20 @@ def _empty_like(a: np.ndarray) -> np.ndarray:
     return np.empty((0,) + a.shape[1:], a.dtype)
 
 
-def episode_keys(seed: int, lo: int, hi: int) -> jax.Array:
-    """Reset keys of episodes ``lo … hi - 1``: rows ``lo:hi`` of
-    ``jax.random.split(PRNGKey(seed), N)`` for any ``N ≥ hi``, without the other rows.
+def episode_keys(seed: int, lo: int, hi: int, n: int) -> jax.Array:
+    """Reset keys of episodes ``lo … hi - 1`` of ``n``: rows ``lo:hi`` of
+    ``jax.random.split(PRNGKey(seed), n)``, without making the other rows.
 
     Under JAX's partitionable Threefry (``jax_threefry_partitionable``, the default)
-    row ``i`` of a split is ``fold_in(key, i)``, whatever ``N``; otherwise the rows
-    depend on ``N`` and are cut from a split of ``hi`` keys.
+    row ``i`` of a split is ``fold_in(key, i)``, whatever ``n``; otherwise the rows
+    depend on ``n`` and are cut from the whole split.
 
     Returns:
         uint32 ``[hi - lo, 2]`` raw keys.
     """
     key = jax.random.PRNGKey(seed)
     if not jax.config.jax_threefry_partitionable:
-        return jax.random.split(key, hi)[lo:hi]
+        return jax.random.split(key, n)[lo:hi]
     return _fold_in_range(key, jnp.arange(lo, hi, dtype=jnp.uint32))
 
 
