@@ -105,3 +105,17 @@ def test_monitor_judge_keeps_its_batch_shape_and_checks_the_columns():
         m.judge(np.zeros((5, 3), bool))
     with pytest.raises(ValueError, match="same propositions"):
         judge_batch([m, Monitor("F a", ("a",))], np.zeros((2, 5, len(PROPS)), bool))
+
+
+def test_walking_in_chunks_changes_nothing(monkeypatch):
+    from planner.planning import monitor as monitor_mod
+
+    rng = np.random.default_rng(1)
+    monitors = [monitor_for(f, PROPS) for f in FORMULAS]
+    pick = rng.integers(len(monitors), size=120)
+    traces = random_traces(rng, 120, 30, True)
+    whole = judge_batch([monitors[i] for i in pick], traces)
+    monkeypatch.setattr(monitor_mod, "WALK_CHUNK", 7)
+    chunked = judge_batch([monitors[i] for i in pick], traces)
+    for a, b in zip(whole, chunked, strict=True):
+        np.testing.assert_array_equal(a, b)

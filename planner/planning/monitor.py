@@ -308,7 +308,7 @@ def judge_batch(monitors: Sequence[Verdicts], traces: np.ndarray) -> Judgement:
                 pairs.append((run._phi, run._not_phi))
             which.append(np.full(len(idx), pair_of[id(run)]))
             trace_of.append(np.asarray(idx))
-    flat = _walk(pairs, np.concatenate(which), letters[np.concatenate(trace_of)])
+    flat = _walk(pairs, np.concatenate(which), letters, np.concatenate(trace_of))
     out = [np.empty(n, dtype) for dtype in (np.int8, np.int64, bool, np.int64, np.int64)]
     row = 0
     for m, idx in groups.values():
@@ -326,13 +326,20 @@ def _empty_judgement() -> Judgement:
                      np.zeros(0, np.int64), np.zeros(0, np.int64))
 
 
+#: Runs walked together at most (bounds the gathered letters, ``[runs, T]`` int64).
+WALK_CHUNK = 8192
+
+
 def _walk(pairs: Sequence[tuple[_Runner, _Runner | None]], which: np.ndarray,
-          letters: np.ndarray) -> Judgement:
-    """Run ``R`` traces through their automata, grouped by padded state count.
+          letters: np.ndarray, trace_of: np.ndarray) -> Judgement:
+    """Run ``R`` (automaton pair, trace) runs, grouped by padded state count and in
+    chunks of at most :data:`WALK_CHUNK` runs.
 
     Args:
         pairs: ``K`` distinct ``(φ, ¬φ)`` runners (¬φ None: no complement automaton).
-        which: int ``[R]`` each trace's pair; letters: int64 ``[R, T]`` letter masks.
+        which: int ``[R]`` each run's pair.
+        letters: int64 ``[N, T]`` letter masks of the traces; trace_of: int ``[R]`` each
+            run's trace.
 
     Returns:
         A :class:`Judgement` of arrays ``[R]``.
@@ -341,12 +348,15 @@ def _walk(pairs: Sequence[tuple[_Runner, _Runner | None]], which: np.ndarray,
     bucket = 1 << np.ceil(np.log2(size)).astype(np.int64)  # few padded shapes
     out = [np.empty(len(which), dtype) for dtype in (np.int8, np.int64, bool, np.int64, np.int64)]
     for b in np.unique(bucket[which]) if len(which) else []:
-        rows = np.flatnonzero(bucket[which] == b)
-        members = np.unique(which[rows])
-        local = np.searchsorted(members, which[rows])
-        j = _walk_padded([pairs[k] for k in members], local, letters[rows], int(b))
-        for o, x in zip(out, j, strict=True):
-            o[rows] = x
+        in_bucket = np.flatnonzero(bucket[which] == b)
+        for lo in range(0, len(in_bucket), WALK_CHUNK):
+            rows = in_bucket[lo:lo + WALK_CHUNK]
+            members = np.unique(which[rows])
+            local = np.searchsorted(members, which[rows])
+            j = _walk_padded([pairs[k] for k in members], local, letters[trace_of[rows]],
+                             int(b))
+            for o, x in zip(out, j, strict=True):
+                o[rows] = x
     return Judgement(*out)
 
 
