@@ -159,31 +159,45 @@ def _translate(f: Formula, props: tuple[str, ...]) -> Buchi:
     """Steps 1 to 5, once per formula shape (see :func:`_shape`): automata are
     immutable, and the planner, the monitor and the conjunction split ask for
     the same ones."""
-    return _automaton(_drop_trivial_parts(simplify(f), props), props)
+    return _degeneralized(_tgba(f, props))
 
 
 @lru_cache(maxsize=512)
 def _translate_any_order(f: Formula, props: tuple[str, ...]) -> Buchi | None:
     """The any-order automaton of a formula shape (trimmed and reduced), or None
     where the level copies lose no order (see :func:`translate_any_order`)."""
-    g = _drop_trivial_parts(simplify(f), props)
-    b = degeneralize_any_order(merge_bisimilar_tgba(build_tgba(build_vwaa(g, props))))
+    b = degeneralize_any_order(_tgba(f, props))
     return None if b is None else reduce_buchi(b)
 
 
 @lru_cache(maxsize=512)
 def _translate_each_order(f: Formula, props: tuple[str, ...]) -> tuple[Buchi, ...] | None:
     """The automata of :func:`translate_each_order` of a formula shape (reduced), or None."""
-    g = _drop_trivial_parts(simplify(f), props)
-    each = degeneralize_each_order(merge_bisimilar_tgba(build_tgba(build_vwaa(g, props))))
+    each = degeneralize_each_order(_tgba(f, props))
     return None if each is None else tuple(reduce_buchi(b) for b in each)
+
+
+@lru_cache(maxsize=512)
+def _tgba(f: Formula, props: tuple[str, ...]) -> TGBA:
+    """Steps 1 to 3 of a formula shape: the merged TGBA that :func:`_translate` and
+    the any-order and each-order variants degeneralise (built once for all three)."""
+    return _merged_tgba(_drop_trivial_parts(simplify(f), props), props)
+
+
+def _merged_tgba(f: Formula, props: tuple[str, ...]) -> TGBA:
+    """Steps 2 and 3 for a simplified formula ``f``."""
+    return merge_bisimilar_tgba(build_tgba(build_vwaa(f, props)))
+
+
+def _degeneralized(tgba: TGBA) -> Buchi:
+    """Steps 4 and 5: the smallest reduced degeneralisation."""
+    candidates = [reduce_buchi(b) for b in degeneralizations(tgba)]
+    return min(candidates, key=lambda b: (b.n_states, len(b.edges)))
 
 
 def _automaton(f: Formula, props: tuple[str, ...]) -> Buchi:
     """Steps 2 to 5 for a simplified formula ``f``."""
-    tgba = merge_bisimilar_tgba(build_tgba(build_vwaa(f, props)))
-    candidates = [reduce_buchi(b) for b in degeneralizations(tgba)]
-    return min(candidates, key=lambda b: (b.n_states, len(b.edges)))
+    return _degeneralized(_merged_tgba(f, props))
 
 
 @dataclass(frozen=True)
