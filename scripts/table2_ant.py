@@ -70,9 +70,14 @@ def merge(paths: list[str]) -> None:
     runs = []
     for path in paths:
         try:
-            runs.append(json.loads(Path(path).read_text()))
+            run = json.loads(Path(path).read_text())
         except (OSError, ValueError) as err:
             sys.exit(f"table2_ant: cannot read {path}: {err}")
+        missing = [k for k in ("agents", "episodes", "seed", "device", "rows")
+                   if not isinstance(run, dict) or k not in run]
+        if missing:
+            sys.exit(f"table2_ant: {path} is not a --save file (missing {', '.join(missing)})")
+        runs.append(run)
     settings = {(r["episodes"], r["seed"]) for r in runs}
     if len(settings) > 1:
         sys.exit(f"table2_ant: the files differ in (episodes, seed): {sorted(settings)}")
