@@ -162,3 +162,21 @@ def test_gcsl_pipeline_end_to_end_on_letters(tmp_path):
 
     result = LTLAgent.load(str(path)).run("F a", episodes=4, seed=0)
     assert result.success.shape == (4,)
+
+
+def test_a_time_box_finishes_and_saves_the_agent_trained_so_far(tmp_path):
+    """`max_seconds` ends training after the update that passes it; the agent is still
+    finished (𝒱, evaluation) and saved, and the sidecar says where training stopped."""
+    overrides = ["algorithm=gcsl", "gcsl.num_envs=8", "gcsl.horizon=32", "gcsl.total_steps=512",
+                 "gcsl.buffer_size=2048", "gcsl.minibatch_size=64",
+                 "gcsl.goal_value_minibatch_size=32", "gcsl.policy_hidden=16",
+                 "gcsl.value_hidden=16", "gcsl.q_hidden=16", "gcsl.goal_value_hidden=16",
+                 "goal_value.length=32", "eval.num_envs=16"]
+    path = train_goal_conditioned("letters", overrides=overrides, out_dir=tmp_path,
+                                  progress=False, max_seconds=1e-9)
+    assert path.suffix == ".npz"
+    training = ck.read_metadata(path)["training"]
+    assert training["updates"] == 1 and training["env_steps"] == 256
+    assert training["stopped"] == "time limit of 1e-09 s: stopped after update 1 of 2"
+    assert training["command"].endswith("--max-seconds 1e-09")
+    assert ck.read_metadata(tmp_path / "letters.train")["updates"] == 1  # resumable

@@ -18,6 +18,7 @@ from gcrl_ltl.cli import (
     fraction,
     integer,
     planner_errors,
+    positive,
 )
 
 MAX_EPISODES = 10**8
@@ -104,6 +105,10 @@ def configure_train(parser: argparse.ArgumentParser) -> Handler:
     parser.add_argument("--resume", action="store_true", help="continue from the last save")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     parser.add_argument("--logdir", help="write TensorBoard scalars of every update there")
+    parser.add_argument("--max-seconds", type=positive, default=None, metavar="S",
+                        help="time box: after S seconds of updates the agent trained so far "
+                             "is finished and saved, its sidecar says where it stopped "
+                             "(default: no limit)")
     parser.add_argument("--skills", action="store_true",
                         help="train the env's primitive skills (its SkillSpec) instead of the "
                              "agent; --set takes ppo.FIELD=VALUE; writes <out>/<skills name>")
@@ -120,7 +125,7 @@ def configure_train(parser: argparse.ArgumentParser) -> Handler:
             path = train_goal_conditioned(args.env, args.preset, args.overrides,
                                           Path(args.out), resume=args.resume,
                                           progress=not args.no_progress, name=args.name,
-                                          logdir=args.logdir)
+                                          logdir=args.logdir, max_seconds=args.max_seconds)
         except CorruptCheckpointError as e:  # the training state to resume from
             raise CommandFailed(str(e)) from None
         except KeyError as e:
@@ -207,7 +212,8 @@ def _train_skills(args: argparse.Namespace) -> int:
         out = check_writable_dir("--out", args.out) / (args.name or skills.checkpoint)
     except ConfigError as e:
         raise CommandError(str(e)) from None
-    skills_main(["--env", args.env, "--out", str(out), *(["--set", *sets] if sets else [])])
+    skills_main(["--env", args.env, "--out", str(out), *(["--set", *sets] if sets else []),
+                 *(["--max-seconds", f"{args.max_seconds:g}"] if args.max_seconds else [])])
     return 0
 
 

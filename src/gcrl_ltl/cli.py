@@ -117,6 +117,14 @@ def non_negative(text: str) -> float:
     return value
 
 
+def positive(text: str) -> float:
+    """argparse type: a finite number ``> 0``."""
+    value = non_negative(text)
+    if value == 0.0:
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
+
+
 @dataclass(frozen=True)
 class Command:
     """A subcommand: its name, a one-line help and its ``"module:function"`` target."""

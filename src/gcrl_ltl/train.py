@@ -69,6 +69,7 @@ def run_ppo(
     stop_after: int | None = None,
     trainer: Trainer | None = None,
     progress_fn: ProgressFn | None = None,
+    max_seconds: float | None = None,
 ) -> tuple[Trainer, TrainState, dict[str, Any]]:
     """Train PPO on ``env``, saving the training state to ``state_path`` periodically.
 
@@ -84,6 +85,8 @@ def run_ppo(
         progress_fn: called after every update as ``progress_fn(env_steps, metrics)``
             with the update's metrics flattened to ``{"success_rate": ..., "loss/total":
             ...}`` (Brax's ``train(progress_fn=...)`` convention).
+        max_seconds: stop (after saving) once this much wall time has passed in this
+            call; ``log["stopped"]`` then says so.
 
     Returns:
         ``(trainer, train_state, log)`` with ``log`` = updates, env steps, wall time and a
@@ -92,7 +95,7 @@ def run_ppo(
     trainer = trainer or make_trainer(env, cfg.ppo, discrete=cfg.env.discrete)
     ts, log = run_updates(trainer, cfg.ppo.num_updates, cfg.ppo.steps_per_update, cfg,
                           jax.random.key(cfg.ppo.seed), state_path, resume, progress,
-                          stop_after, progress_fn)
+                          stop_after, progress_fn, max_seconds=max_seconds)
     return trainer, ts, log
 
 
@@ -116,6 +119,7 @@ def run_updates(
     key: jax.Array, state_path: Path | None = None, resume: bool = False,
     progress: bool = True, stop_after: int | None = None,
     progress_fn: ProgressFn | None = None, keep_last_good: bool = True,
+    max_seconds: float | None = None,
 ) -> tuple[Any, dict[str, Any]]:
     """The Python loop around a jitted ``trainer.update`` (PPO or GCSL).
 
@@ -135,6 +139,8 @@ def run_updates(
         keep_last_good: keep the state before each update in memory, so that a
             diverging update saves it; False for trainers that donate their state (the
             last periodic save is then the last good state).
+        max_seconds: a time box: after the update that passes it, the state is saved and
+            the loop ends; ``log["stopped"]`` says at which update.
 
     Returns:
         ``(state, log)``.
@@ -160,6 +166,8 @@ def run_updates(
                                             "updates": u, "log": log})
 
     t_last, saved = time.perf_counter(), start
+    deadline = None if max_seconds is None else t_last + max_seconds
+    log.pop("stopped", None)
     for u in range(start, end):
         good = ts if keep_last_good else None
         ts, m = trainer.update(ts)
@@ -190,9 +198,15 @@ def run_updates(
                 bar.set_postfix(sps=f"{sps:.0f}", success=f"{float(m.success_rate):.3f}",
                                 steps=f"{float(m.steps_to_goal):.1f}",
                                 ent=f"{float(m.loss.entropy):.2f}")
-        if (u + 1) % cfg.checkpoint_every == 0 or u + 1 == end:
+        out_of_time = deadline is not None and time.perf_counter() >= deadline
+        if out_of_time:
+            log["stopped"] = (f"time limit of {max_seconds:g} s: stopped after update {u + 1} "
+                              f"of {num_updates}")
+        if (u + 1) % cfg.checkpoint_every == 0 or u + 1 == end or out_of_time:
             save(u + 1)
             saved = u + 1
+        if out_of_time:
+            break
     if bar is not None:
         bar.close()
     log["updates"] = int(ts.update)
@@ -202,7 +216,7 @@ def run_updates(
 
 def run_gcsl(env: Any, cfg: C.TrainConfig, state_path: Path | None = None,
              resume: bool = False, progress: bool = True, stop_after: int | None = None,
-             progress_fn: ProgressFn | None = None):
+             progress_fn: ProgressFn | None = None, max_seconds: float | None = None):
     """Train with GCSL (Alg. 2, :mod:`gcrl_ltl.gcsl`) on a resample-mode goal env.
 
     Returns:
@@ -216,7 +230,8 @@ def run_gcsl(env: Any, cfg: C.TrainConfig, state_path: Path | None = None,
     # diverging run keeps the last periodic save
     ts, log = run_updates(trainer, cfg.gcsl.num_updates, cfg.gcsl.steps_per_update, cfg,
                           jax.random.key(cfg.gcsl.seed), state_path, resume, progress,
-                          stop_after, progress_fn, keep_last_good=False)
+                          stop_after, progress_fn, keep_last_good=False,
+                          max_seconds=max_seconds)
     return trainer, ts, log
 
 
@@ -386,6 +401,7 @@ def train_goal_conditioned(
     stop_after: int | None = None,
     progress_fn: ProgressFn | None = None,
     logdir: str | Path | None = None,
+    max_seconds: float | None = None,
 ) -> Path:
     """Train a goal-conditioned agent and its goal-value function; save the checkpoint.
 
@@ -402,6 +418,10 @@ def train_goal_conditioned(
         progress_fn: ``(env_steps, metrics) -> None`` after every update (see
             :func:`run_ppo`).
         logdir: also write every metric as a TensorBoard scalar there.
+        max_seconds: time box of the PPO / GCSL updates: when it runs out, the agent
+            trained so far is finished and saved as usual (PPO: 𝒱 is still regressed) and
+            its sidecar's ``training.stopped`` says after how many updates; ``resume=True``
+            with a larger box continues from the saved training state.
 
     Returns:
         Path of the final ``.npz`` (or of the training state if stopped early).
@@ -423,8 +443,8 @@ def train_goal_conditioned(
     if cfg.algorithm == "gcsl":
         env_resample = build_env(cfg.env, on_reach="resample")
         trainer, ts, log = run_gcsl(env_resample, cfg, state_path, resume, progress,
-                                    stop_after, progress_fn)
-        if log["updates"] < cfg.gcsl.num_updates:
+                                    stop_after, progress_fn, max_seconds)
+        if log["updates"] < cfg.gcsl.num_updates and "stopped" not in log:
             return ck.paths(state_path)[0]
         params = dict(ts.params)
         timing = {"gcsl_wall_time_s": round(log["wall_time_s"], 1)}
@@ -433,8 +453,8 @@ def train_goal_conditioned(
                "and the goal-value function regressed with it (Eq. 5)")
     else:
         trainer, ts, log = run_ppo(env, cfg, state_path, resume, progress, stop_after,
-                                   progress_fn=progress_fn)
-        if log["updates"] < cfg.ppo.num_updates:
+                                   progress_fn=progress_fn, max_seconds=max_seconds)
+        if log["updates"] < cfg.ppo.num_updates and "stopped" not in log:
             return ck.paths(state_path)[0]
         # 𝒱 data at the temperature the agent acts with (the spec's agent settings), since
         # 𝒱 predicts the agent's returns, not the training policy's.
@@ -471,9 +491,11 @@ def train_goal_conditioned(
         "training": {
             "command": " ".join(["gcrl-ltl train", env_name,
                                  *([f"--preset {preset}"] if preset else []),
-                                 *(f"--set {o}" for o in overrides)]),
+                                 *(f"--set {o}" for o in overrides),
+                                 *([f"--max-seconds {max_seconds:g}"] if max_seconds else [])]),
             "algorithm": cfg.algorithm, "how": how,
             "env_steps": log["env_steps"], "updates": log["updates"], **timing,
+            **({"stopped": log["stopped"]} if "stopped" in log else {}),
             "total_wall_time_s": round(time.perf_counter() - t_start, 1),
             "resumed": bool(resume), "seed": C.learner(cfg).seed,
             "device": f"{device.platform}:{device.device_kind} x{jax.device_count()}",
