@@ -42,6 +42,7 @@ from planner.errors import (
     UnsatisfiableError,
 )
 from planner.planning.graph import GBGraph, Values, build_graph, weights
+from planner.planning.places import Places, place_lasso
 from planner.planning.spec import Spec, checked_props, describe, planning_automaton
 
 __all__ = [
@@ -537,7 +538,9 @@ class Planner:
 
         Args:
             values: ``values(g_from, g_to) -> [Q]`` goal values at the current
-                state, called at most once; None for uniform weights.
+                state, called at most once; None for uniform weights; a
+                :class:`~planner.planning.places.Places` plans the prefix with legs
+                from where the previous one ended (:func:`~planner.planning.places.place_lasso`).
             random_path: pick a random finite-weight lasso instead (App. F.3).
             rng: generator or seed for ``random_path``.
             start: G_B node to plan from (``PlanStep.node`` of the last step
@@ -558,6 +561,9 @@ class Planner:
         if random_path:
             found = random_lasso(self.graph, edge_w, hold_w, self.omega,
                                  np.random.default_rng(rng), starts[0])
+        elif isinstance(values, Places):
+            found = place_lasso(self.graph, values, self.omega, starts, avoid_margin,
+                                avoid_strict)
         else:
             found = best_lasso(self.graph, edge_w, hold_w, self.omega, starts, avoid_margin,
                                avoid_strict)

@@ -43,7 +43,10 @@ from gcrl_ltl import execution as execution_mod
 from gcrl_ltl.reach_avoid import reach_avoid
 from gcrl_ltl.values import (
     GoalValueSpec,
+    goal_value_places,
     goal_value_table,
+    has_places,
+    planner_values,
     policy_log_probs_all_goals,
     q_all_goals,
     value_all_goals,
@@ -54,6 +57,7 @@ from planner.planning.conjunctions import (
     monitor_for,
     planner_for,
 )
+from planner.planning.graph import Values
 from planner.planning.monitor import Monitor, judge_batch
 from planner.planning.search import NoExecutablePlanError, Plan, Planner
 
@@ -147,6 +151,7 @@ class LTLAgent:
         self.activation = activation
         self.goal_value_spec = goal_value_spec or GoalValueSpec()
         self._table = jax.jit(self._values_table)
+        self._places = jax.jit(self._values_places)
         self._reset = jax.jit(jax.vmap(self.env.reset))  # one jit: compiled once per shape
         self._chunks: dict[int, Any] = {}
         self._segments: dict[int, Any] = {}
@@ -178,6 +183,20 @@ class LTLAgent:
         return goal_value_table(self.params["value"], self.params["goal_value"], obs,
                                 self.goal_vectors, self.activation, spec=self.goal_value_spec)
 
+    def _values_places(self, obs: jax.Array) -> tuple[jax.Array, ...]:
+        table = self._values_table(obs)
+        return (table, *goal_value_places(self.params["goal_value"], obs, self.goal_vectors,
+                                          table[..., 0, :], self.activation,
+                                          spec=self.goal_value_spec))
+
+    def plan_values(self, obs: jax.Array) -> list[Values]:
+        """Each episode's planner values at ``obs [N, O]``, one batched query: the
+        pairwise table, or places where 𝒱 locates them (:func:`gcrl_ltl.values.has_places`)."""
+        if not has_places(self.goal_value_spec):
+            return [planner_values(t) for t in np.asarray(self._table(obs))]
+        tables = [np.asarray(x) for x in self._places(obs)]
+        return [planner_values(*row) for row in zip(*tables, strict=True)]
+
     def make_plans(self, formulas: Sequence[str], obs: jax.Array, *, random_path: bool = False,
                    rng: np.random.Generator | None = None,
                    start_nodes: Sequence[int] | None = None,
@@ -187,14 +206,13 @@ class LTLAgent:
         With ``start_nodes`` (replanning) an episode whose node has no executable
         lasso left gets ``None``; so does every episode outside ``only`` (bool ``[N]``).
         """
-        table = np.asarray(self._table(obs))  # [N, P + 1, P]
+        per_episode = self.plan_values(obs)
         plans: list[Plan | None] = []
         for i, formula in enumerate(formulas):
             if only is not None and not only[i]:
                 plans.append(None)
                 continue
-            def values(g_from, g_to, t=table[i]):
-                return t[np.asarray(g_from) + 1, np.asarray(g_to)]
+            values = per_episode[i]
             start = 0 if start_nodes is None else int(start_nodes[i])
             try:
                 plans.append(self.planner(formula).plan(

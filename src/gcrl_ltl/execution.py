@@ -259,8 +259,8 @@ def plan_from(agent: Any, formulas: Sequence[str], obs: jax.Array, rows: np.ndar
         return [None] * len(formulas)
     # one value query for the episodes to plan, padded to a power of two (few shapes)
     pick = np.concatenate([idx, np.full(_bucket(idx.size) - idx.size, idx[0])])
-    table = np.zeros((len(formulas),) + (len(agent.props) + 1, len(agent.props)))
-    table[idx] = np.asarray(agent._table(jnp.asarray(obs)[pick]))[: idx.size]
+    per_episode = dict(zip(idx.tolist(), agent.plan_values(jnp.asarray(obs)[pick]),
+                           strict=False))
     margins = np.broadcast_to(np.asarray(margin, np.float64), (len(formulas),))
     out: list[Plan | None] = []
     for i, f in enumerate(formulas):
@@ -269,10 +269,7 @@ def plan_from(agent: Any, formulas: Sequence[str], obs: jax.Array, rows: np.ndar
             continue
         planner, trk, _ = tracked_planner(f, agent.props, agent.setup.exclusive,
                                           agent.setup.omega)
-
-        def values(g_from, g_to, t=table[i]):
-            return t[np.asarray(g_from) + 1, np.asarray(g_to)]
-
+        values = per_episode[i]
         if trk is None:
             start = 0 if fallback_nodes is None else int(fallback_nodes[i])
         else:

@@ -96,6 +96,43 @@ def letters_centre_on(base_obs: jax.Array, g_from: jax.Array, num_letters: int,
     return views, weight
 
 
+def letters_places(base_obs: jax.Array, num_letters: int,
+                   grid: int = 7) -> tuple[jax.Array, jax.Array]:
+    """Every cell as a place the agent may stand on: its view and where each letter is.
+
+    Args:
+        base_obs: ``[..., (L + 1)·C]`` LetterWorld agent-centric observations.
+        num_letters: L.
+        grid: side of the grid (C = grid²; the agent stands on the centre cell C // 2).
+
+    Returns:
+        ``(views [..., C, (L + 1)·C], arrive int32 [..., C, L], tie int32 [..., C, L])``:
+        the view rolled so that cell k sits at the centre (as :func:`letters_centre_on`
+        rolls onto an instance); the cell of the instance of each letter nearest to
+        cell k on the torus (the lowest cell index among equally near ones; k itself
+        for a letter without instance); and another instance as near (the next lowest
+        index), else ``arrive``'s cell.
+    """
+    cells = grid * grid
+    dist, roll = _letters_tables(grid)
+    torus = np.empty((cells, cells), np.int32)                      # torus[k, c]: |k - c|
+    torus[np.arange(cells)[:, None], roll] = dist[None, :]
+    chans = base_obs.reshape(*base_obs.shape[:-1], num_letters + 1, cells)
+    letters = jnp.moveaxis(chans[..., :num_letters, :][..., jnp.asarray(roll)], -3, -2)
+    agent = jnp.broadcast_to(chans[..., None, num_letters:, :], (*letters.shape[:-2], 1, cells))
+    views = jnp.concatenate([letters, agent], axis=-2).reshape(*letters.shape[:-2], -1)
+    occupied = chans[..., :num_letters, :] > 0.5                                 # [..., L, C]
+    far = jnp.where(occupied[..., None, :, :], jnp.asarray(torus)[:, None, :], 10 * cells)
+    nearest = jnp.argmin(far, axis=-1).astype(jnp.int32)                        # [..., C, L]
+    low = jnp.min(far, axis=-1, keepdims=True)
+    rest = jnp.where(jnp.arange(cells) == nearest[..., None], 10 * cells, far)
+    tie = jnp.where(jnp.min(rest, axis=-1) == low[..., 0],
+                    jnp.argmin(rest, axis=-1).astype(jnp.int32), nearest)
+    found = occupied.any(-1)[..., None, :]
+    own = jnp.arange(cells, dtype=jnp.int32)[:, None]
+    return views, jnp.where(found, nearest, own), jnp.where(found, tie, own)
+
+
 # ----------------------------------------------------------------------------- ZoneEnv
 
 ZONES_SENSORS = 12

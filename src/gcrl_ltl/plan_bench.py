@@ -21,6 +21,9 @@ bound on ZoneEnv. Variants (:data:`VARIANTS`), all on the same layouts and tasks
 * ``planned``: the agent as shipped (plans once, at the initial state);
 * ``replan``: replanning after every completed sub-goal with the values at the
   current state (``replan_on_progress``);
+* ``pairwise`` / ``pairwise_replan``: the same with pairwise values only, where the
+  agent plans with places (:func:`gcrl_ltl.values.has_places`): every leg seen from
+  the instance nearest to the agent, not from where the previous leg ended;
 * ``first:critic`` / ``first:goal_value``: the first step weighed by the critic
   ``V(s, g)`` or by 𝒱(s, -1, g) (one of them is ``planned``);
 * ``const_gv``: 𝒱 replaced by a constant, the first step kept;
@@ -43,9 +46,10 @@ import numpy as np
 
 from gcrl_ltl.agent import LTLAgent
 from gcrl_ltl.plan_oracle import ChoiceTask, grid_distances, letters_optimum, zones_lower_bound
+from gcrl_ltl.values import has_places
 
-VARIANTS = ("planned", "replan", "first:critic", "first:goal_value", "const_gv", "uniform",
-            "random")
+VARIANTS = ("planned", "replan", "pairwise", "pairwise_replan", "first:critic",
+            "first:goal_value", "const_gv", "uniform", "random")
 """Planning variants, in the order they are run (module docstring)."""
 
 Layout = dict[str, np.ndarray]
@@ -181,7 +185,7 @@ class _ConstantValues(LTLAgent):
 
     def __init__(self, base: LTLAgent, keep_first: bool) -> None:
         super().__init__(base.setup, base.params, base.goal_vectors, base.activation,
-                         base.goal_value_spec)
+                         dataclasses.replace(base.goal_value_spec, places=False))
         self.keep_first = keep_first
 
     def _values_table(self, obs: jax.Array) -> jax.Array:
@@ -204,6 +208,13 @@ def variant(base: LTLAgent, name: str, check_every: int) -> tuple[LTLAgent, dict
         return base, {}
     if name == "replan":
         return base, {"replan_on_progress": True, "replan_every": check_every}
+    if name in ("pairwise", "pairwise_replan"):
+        if not has_places(base.goal_value_spec):
+            return None
+        spec = dataclasses.replace(base.goal_value_spec, places=False)
+        agent = LTLAgent(base.setup, base.params, base.goal_vectors, base.activation, spec)
+        return agent, ({} if name == "pairwise" else
+                       {"replan_on_progress": True, "replan_every": check_every})
     if name.startswith("first:"):
         step = name.split(":", 1)[1]
         if step == base.goal_value_spec.first_step:

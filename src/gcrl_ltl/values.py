@@ -26,9 +26,17 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from gcrl_ltl import nn
-from gcrl_ltl.goal_value_inputs import ZONES_FEATURES, letters_centre_on, zones_features
+from gcrl_ltl.goal_value_inputs import (
+    ZONES_FEATURES,
+    letters_centre_on,
+    letters_places,
+    zones_features,
+)
+from planner.planning.graph import Values
+from planner.planning.places import Places
 
 
 def base_observation(obs: jax.Array, base_size: int) -> jax.Array:
@@ -110,11 +118,14 @@ class GoalValueSpec:
         first_step: where the planner's values "from where the agent stands" (row 0
             of :func:`goal_value_table`) come from: ``"critic"`` ``V(s, g)``, or
             ``"goal_value"`` 𝒱(s, -1, g) (not for ``"concat"``).
+        places: plan with legs from where the previous one ended where 𝒱's input
+            locates places (:func:`has_places`); False: pairwise values only.
     """
 
     input: str = "concat"
     head: str = "sigmoid"
     first_step: str = "critic"
+    places: bool = True
 
     def __post_init__(self):
         if self.input not in INPUTS:
@@ -324,6 +335,76 @@ def goal_value_table(
     pairs = goal_value_pairs(gv_params, base_obs, goal_vectors, activation, spec)
     pairs = jnp.where(jnp.eye(p, dtype=bool), 1.0, jnp.clip(pairs, floor, 1.0))
     return jnp.concatenate([v[..., None, :], pairs], axis=-2)
+
+
+def has_places(spec: GoalValueSpec) -> bool:
+    """Whether 𝒱 of this kind gives values per place (:func:`goal_value_places`)."""
+    return spec.places and spec.input == "letters_centred"
+
+
+def goal_value_places(
+    gv_params: nn.Params, base_obs: jax.Array, goal_vectors: jax.Array, first: jax.Array,
+    activation: str = "relu", floor: float = 1e-6, spec: GoalValueSpec = CONCAT,
+    chunk: int = 16,
+) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """Values and arrivals per place, for a place-aware plan (:mod:`planner.planning.places`).
+
+    A place is a cell of the grid (``"letters_centred"`` only, :func:`has_places`):
+    the value of reaching ``g`` from cell ``k`` is 𝒱 on the view rolled onto ``k``
+    (the input 𝒱(s, g_i, g) reads when ``k`` is g_i's instance), 1 on ``g``'s own
+    cells; the agent's own cell (the centre, ``C // 2``) takes the first step's
+    values ``first`` (row 0 of :func:`goal_value_table`).
+
+    Args:
+        gv_params: the 𝒱 MLP.
+        base_obs: ``[N, B]``.
+        goal_vectors: ``[P, G]``.
+        first: ``[N, P]`` the values from where the agent stands.
+        activation: hidden activation.
+        floor: lower clip of the values.
+        spec: 𝒱's input and head.
+        chunk: episodes evaluated at once (memory: ``chunk × C × P`` hidden rows).
+
+    Returns:
+        ``(value [N, C, P] in [floor, 1], arrive int32 [N, C, P], tie int32 [N, C, P])``
+        (:func:`~gcrl_ltl.goal_value_inputs.letters_places`).
+    """
+    p = goal_vectors.shape[0]
+
+    def one(obs):
+        views, arrive, tie = letters_places(obs, p)                       # [C, B], [C, P] x 2
+        w, b = gv_params[0]["w"], gv_params[0]["b"]
+        nb = views.shape[-1]
+        pre = (views @ w[:nb] + b)[:, None, :] + goal_vectors @ w[nb:]            # [C, P, H]
+        v = _head(spec, nn.apply_hidden(gv_params, pre, activation)[..., 0])     # [C, P]
+        here = arrive == jnp.arange(arrive.shape[0])[:, None]
+        return jnp.where(here, 1.0, jnp.clip(v, floor, 1.0)), arrive, tie
+
+    value, arrive, tie = jax.lax.map(one, base_obs, batch_size=chunk)
+    centre = value.shape[-2] // 2
+    return value.at[:, centre].set(jnp.clip(first, floor, 1.0)), arrive, tie
+
+
+def planner_values(table: np.ndarray, value: np.ndarray | None = None,
+                   arrive: np.ndarray | None = None,
+                   tie: np.ndarray | None = None) -> Values | Places:
+    """One episode's values for the planner.
+
+    Args:
+        table: ``[P + 1, P]`` its row of :func:`goal_value_table`.
+        value, arrive, tie: ``[C, P]`` its rows of :func:`goal_value_places`, or None.
+
+    Returns:
+        ``values(g_from, g_to)`` over ``table``, or :class:`~planner.planning.places.Places`
+        over the places with those pairwise values (the agent at the centre cell).
+    """
+    def pairs(g_from, g_to):
+        return table[np.asarray(g_from) + 1, np.asarray(g_to)]
+
+    if value is None:
+        return pairs
+    return Places(np.asarray(value, np.float64), np.asarray(arrive, np.int64),
+                  value.shape[0] // 2, pairs, None if tie is None else np.asarray(tie, np.int64))
 
 
 def init_goal_value(rng: jax.Array, base_size: int, goal_size: int,

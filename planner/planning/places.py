@@ -1,0 +1,177 @@
+"""Place-aware prefix search: Eq. 6 with legs that start where the last one ended.
+
+Pairwise goal values 𝒱(s, g_i, g_j) see every leg from the instance of g_i that the
+agent would reach *from where it stands now*. On a plan ``a → b → c`` the agent walks
+from the ``a`` it reached to the ``b`` nearest to *that* ``a``, which may be another
+instance than the one nearest to the start: leg ``b → c`` is then weighed from the
+wrong place, and a choice between orders (``F(a & F b) & F(c & F d)``) or between
+disjuncts several legs ahead (``F((a | b) & F((c | d) & …))``) is made on wrong costs.
+
+:class:`Places` describes the agent's *places* (LetterWorld: the cells of the grid),
+with the value of reaching each proposition from each place and the place where the
+agent is once it has. :func:`place_lasso` searches the prefix over pairs (G_B node,
+place): an edge out of a node is weighed by Eq. 6 with the values of the place the
+path has brought the agent to, and moves it to the place it arrives at. Cycles (the
+ω part of a lasso) and the cost to go that decides which letters to avoid keep the
+pairwise values (:attr:`Places.pairs`). With one place per proposition (``arrive[m,
+g]`` the place of ``g`` whatever ``m``) this is the pairwise search.
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.planning.graph import GBGraph, Values, weights
+
+Where = tuple[int, ...]
+"""Where the agent may be: one place, or the (sorted) places it reaches with equal chance."""
+
+
+@dataclass(frozen=True, eq=False)
+class Places:
+    """Goal values per place of the agent, at the state planned from.
+
+    Attributes:
+        value: float ``[M, P]`` value (in [0, 1], like 𝒱) of reaching proposition ``g``
+            from place ``m``.
+        arrive: int ``[M, P]`` the place the agent is at once it has reached ``g``
+            from ``m``.
+        start: the place of the state planned from.
+        pairs: the pairwise values ``pairs(g_from, g_to)`` (:data:`Values`) for what
+            stays pairwise: cycles, the cost to go, random paths, conjunction beams.
+        tie: int ``[M, P]`` another place the agent may reach ``g`` at from ``m``, as
+            near as ``arrive`` (``arrive`` itself where there is none), or None. The
+            agent is then at either (:data:`Where`), and every leg from there is
+            weighed by the mean of the values of its places.
+    """
+
+    value: np.ndarray
+    arrive: np.ndarray
+    start: int
+    pairs: Values
+    tie: np.ndarray | None = None
+
+    def __call__(self, g_from: np.ndarray, g_to: np.ndarray) -> np.ndarray:
+        return self.pairs(g_from, g_to)
+
+    def row(self, where: Where) -> np.ndarray:
+        """float ``[P]``: the values of reaching each proposition from ``where``."""
+        return np.asarray(self.value[list(where)], np.float64).mean(0)
+
+    def after(self, where: Where, g: int) -> Where:
+        """Where the agent is once it has reached ``g`` from ``where``."""
+        ends = self.arrive[list(where), g].tolist()
+        if self.tie is not None:
+            ends += self.tie[list(where), g].tolist()
+        ends = sorted(set(ends))
+        return (ends[0],) if len(ends) == 1 else (ends[0], ends[-1])
+
+    def weights_at(self, graph: GBGraph, where: Where) -> tuple[np.ndarray, np.ndarray]:
+        """Edge and hold weights ``([E], [N])`` of G_B with every leg from ``where``."""
+        row = self.row(where)
+        return weights(graph, lambda g_from, g_to: row[np.asarray(g_to)])
+
+
+def _arrivals(graph: GBGraph, places: Places, where: Where) -> list[Where | None]:
+    """Where the agent is after each edge ``[E]`` from ``where`` (None: the edge reaches
+    no new proposition, the agent stays).
+
+    Under a target of several new propositions the agent ends at the one it values
+    least (the leg Eq. 6's max charges).
+    """
+    row = places.row(where)
+    new = graph.edge_pos & ~graph.node_pos[graph.edge_src]
+    out: list[Where | None] = [None] * len(new)
+    for e in np.flatnonzero(new).tolist():
+        bits = [i for i in range(int(new[e]).bit_length()) if int(new[e]) >> i & 1]
+        out[e] = places.after(where, min(bits, key=lambda g: (row[g], g)))
+    return out
+
+
+def place_distances(graph: GBGraph, places: Places, start: int | Sequence[int]):
+    """Dijkstra over (node, where) from ``start`` (node(s), at ``places.start``).
+
+    Returns:
+        ``(best, pred)``: ``best[(node, where)] = (cost, steps)`` of every reached pair
+        and ``pred[(node, where)] = (edge, (node, where))`` (``None`` at a start).
+    """
+    dst = graph.edge_dst.tolist()
+    ptr = graph.out_ptr.tolist()
+    cache: dict[Where, tuple[list[float], list[Where | None]]] = {}
+
+    def at(where: Where) -> tuple[list[float], list[Where | None]]:
+        if where not in cache:
+            w, _ = places.weights_at(graph, where)
+            cache[where] = (w.tolist(), _arrivals(graph, places, where))
+        return cache[where]
+
+    starts = [start] if isinstance(start, int | np.integer) else list(start)
+    best: dict[tuple[int, Where], tuple[float, int]] = {}
+    pred: dict[tuple[int, Where], tuple[int, tuple[int, Where]] | None] = {}
+    heap = []
+    for u in starts:
+        s = (int(u), (int(places.start),))
+        best[s], pred[s] = (0.0, 0), None
+        heap.append((0.0, 0, s))
+    heapq.heapify(heap)
+    while heap:
+        c, k, s = heapq.heappop(heap)
+        if (c, k) > best[s]:
+            continue
+        u, where = s
+        w, nxt = at(where)
+        for e in range(ptr[u], ptr[u + 1]):
+            if w[e] == np.inf:
+                continue
+            t = (dst[e], where if nxt[e] is None else nxt[e])
+            key = (c + w[e], k + 1)
+            if key < best.get(t, (np.inf, 0)):
+                best[t], pred[t] = key, (e, s)
+                heapq.heappush(heap, (key[0], key[1], t))
+    return best, pred
+
+
+def place_path(pred, pair: tuple[int, Where]) -> list[int]:
+    """Edges of the search tree path ending at ``pair``."""
+    path = []
+    while pred[pair] is not None:
+        e, pair = pred[pair]
+        path.append(e)
+    return path[::-1]
+
+
+def place_lasso(graph: GBGraph, places: Places, omega: float = 5.0,
+                start: int | Sequence[int] = 0, avoid_margin: float | None = None,
+                avoid_strict: int = 0):
+    """The least-cost accepting lasso with a place-aware prefix, or None.
+
+    The prefix to each accepting node is the cheapest over the places it can be
+    reached at (:func:`place_distances`); its cycle, the cost to go and the avoid
+    sets are those of :func:`planner.planning.search.best_lasso` under the pairwise
+    values. Ties go to fewer steps, then to the lowest (node, where).
+    """
+    from planner.planning.search import _cycles, _lasso_plan, cost_to_go
+
+    edge_w, hold_w = weights(graph, places.pairs)
+    cycles = _cycles(graph, edge_w, hold_w)
+    best, pred = place_distances(graph, places, start)
+    found = None
+    for pair, (cost, steps) in best.items():
+        if pair[0] not in cycles:
+            continue
+        cyc_key, cyc = cycles[pair[0]]
+        key = (cost + omega * cyc_key[0], steps + cyc_key[1], pair)
+        if found is None or key < found[0]:
+            found = (key, cyc)
+    if found is None:
+        return None
+    (cost, _, pair), cycle = found
+    prefix = place_path(pred, pair)
+    origin = int(graph.edge_src[prefix[0]]) if prefix else pair[0]
+    togo = None if avoid_margin is None else cost_to_go(graph, edge_w, hold_w, omega)
+    return _lasso_plan(graph, pair[0], prefix, cycle, cost, origin, togo, avoid_margin,
+                       avoid_strict)

@@ -1,0 +1,118 @@
+"""Place-aware prefix search (planner.planning.places) and LetterWorld's places."""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from planner import Planner
+from planner.planning.places import Places
+
+GAMMA = 0.9
+
+
+def line_places(cells: dict[int, list[int]], n: int = 31, start: int = 15,
+                props: str = "abcd") -> Places:
+    """Places on a line of ``n`` cells: letter ``props[g]`` at ``cells[g]``, values
+    ``γ^distance`` to the nearest instance, pairwise values from the instance of
+    ``g_from`` nearest to ``start`` (what a pairwise 𝒱 sees)."""
+    pos = np.arange(n)
+    value = np.ones((n, len(props)))
+    arrive = np.repeat(pos[:, None], len(props), 1)
+    tie = arrive.copy()
+    for g, where in cells.items():
+        d = np.abs(pos[:, None] - np.asarray(where)[None])          # [n, k]
+        order = np.argsort(d, axis=1, kind="stable")
+        arrive[:, g] = np.asarray(where)[order[:, 0]]
+        if len(where) > 1:
+            near = d[pos, order[:, 1]] == d[pos, order[:, 0]]
+            tie[:, g] = np.where(near, np.asarray(where)[order[:, 1]], arrive[:, g])
+        else:
+            tie[:, g] = arrive[:, g]
+        value[:, g] = GAMMA ** d.min(1)
+
+    def pairs(g_from, g_to):
+        g_from, g_to = np.asarray(g_from), np.asarray(g_to)
+        at = np.where(g_from < 0, start, arrive[start, np.clip(g_from, 0, None)])
+        return value[at, g_to]
+
+    return Places(value, arrive, start, pairs, tie)
+
+
+def targets(plan) -> list[str]:
+    return [plan.props[s.target_pos.bit_length() - 1] for s in plan.prefix if s.target_pos]
+
+
+def test_the_later_legs_start_where_the_earlier_ones_ended():
+    # a (1 away) leads to the c at 11, 9 from the nearest d; b (2 away) to the c at 20,
+    # next to a d. The pairwise values see every c -> d leg from the c nearest the
+    # start (11) and take a; from where the agent really is, b is 7 moves shorter.
+    places = line_places({0: [14], 1: [17], 2: [11, 20], 3: [21, 2]})
+    planner = Planner("F((a | b) & F(c & F d))", "abcd", exclusive=True)
+    assert targets(planner.plan(places.pairs)) == ["a", "c", "d"]
+    plan = planner.plan(places)
+    assert targets(plan) == ["b", "c", "d"]
+    assert plan.cost == pytest.approx(-np.log(GAMMA) * (2 + 3 + 1))
+
+
+def test_the_order_of_free_sequences_is_chosen_from_the_places_reached():
+    # F(a & F b) & F(c & F d): every order of the four legs is planned on one automaton;
+    # the places decide it (a's b is next to it, c's d is far from the c reached).
+    places = line_places({0: [13], 1: [12], 2: [18], 3: [28]})
+    plan = Planner("F(a & F b) & F(c & F d)", "abcd", exclusive=True).plan(places)
+    assert targets(plan) == ["a", "b", "c", "d"]
+    assert plan.cost == pytest.approx(-np.log(GAMMA) * (2 + 1 + 6 + 10))
+
+
+def test_an_equally_near_pair_of_instances_is_weighed_by_its_mean():
+    # both a's are 3 away: the agent may end at either, so the a -> c leg is the mean
+    # of the two (c next to one of them); a single b 4 away leads to a c 1 away.
+    places = line_places({0: [12, 18], 1: [11], 2: [10, 22]})
+    assert places.after((15,), 0) == (12, 18)
+    np.testing.assert_allclose(places.row((12, 18))[2], (GAMMA ** 2 + GAMMA ** 4) / 2)
+    assert places.after((12, 18), 2) == (10, 22)
+    plan = Planner("F((a | b) & F c)", "abcd", exclusive=True).plan(places)
+    assert targets(plan) == ["b", "c"]
+
+
+@pytest.mark.parametrize("formula", ["F(a & F(b & F c)) & G !d", "GF(a & XF b) & G !c",
+                                     "!a U (b & (!c U d))", "F(a | b) & F(c | d)",
+                                     "FG a | GF b", "G(a -> F b) & F c"])
+def test_one_place_per_proposition_is_the_pairwise_search(formula):
+    rng = np.random.default_rng(0)
+    planner = Planner(formula, "abcd", exclusive=True)
+    for _ in range(5):
+        table = rng.uniform(0.05, 1.0, (5, 4))  # row 0: from the current state
+
+        def pairs(g_from, g_to, t=table):
+            return t[np.asarray(g_from) + 1, np.asarray(g_to)]
+
+        arrive = np.broadcast_to(np.arange(1, 5), (5, 4))
+        places = Places(table, arrive, 0, pairs)
+        for margin in (None, 0.3):
+            want, got = (planner.plan(v, avoid_margin=margin) for v in (pairs, places))
+            assert got.cost == pytest.approx(want.cost)
+            assert got.prefix == want.prefix and got.cycle == want.cycle
+
+
+def test_letters_places_are_the_nearest_instances_on_the_torus():
+    from gcrl_ltl.goal_value_inputs import letters_centre_on, letters_places
+
+    lm = -np.ones((7, 7), int)
+    lm[3, 5], lm[0, 0] = 0, 0          # a: 2 moves right of the agent (centre), and far
+    lm[1, 3], lm[5, 3] = 1, 1          # b: 2 up and 2 down, a tie
+    obs = np.zeros((13, 7, 7), np.float32)
+    for p in (0, 1):
+        obs[p][lm == p] = 1
+    obs[12, 3, 3] = 1
+    views, arrive, tie = (np.asarray(x) for x in letters_places(jnp.asarray(obs.reshape(-1)), 12))
+    assert views.shape == (49, 13 * 49) and arrive.shape == tie.shape == (49, 12)
+    centre, cell = 24, lambda r, c: 7 * r + c
+    assert arrive[centre, 0] == tie[centre, 0] == cell(3, 5)
+    assert {arrive[centre, 1], tie[centre, 1]} == {cell(1, 3), cell(5, 3)}
+    assert arrive[cell(6, 6), 0] == cell(0, 0)      # one move down and one right, wrapped
+    assert arrive[centre, 5] == centre               # no instance: stays
+    rolled, _ = letters_centre_on(jnp.asarray(obs.reshape(-1)), jnp.array(0), 12)
+    np.testing.assert_array_equal(views[cell(3, 5)], np.asarray(rolled)[0])
+    np.testing.assert_array_equal(views[centre], obs.reshape(-1))
