@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -74,6 +76,23 @@ def test_an_equally_near_pair_of_instances_is_weighed_by_its_mean():
     assert places.after((12, 18), 2) == (10, 22)
     plan = Planner("F((a | b) & F c)", "abcd", exclusive=True).plan(places)
     assert targets(plan) == ["b", "c"]
+
+
+def test_a_danger_on_the_way_costs_a_detour():
+    # c lies between the agent and a (3 moves); b is 4 moves the other way, c is 6 off
+    # its way: a detour of 2 moves' cost makes b the cheaper goal; none leaves a.
+    places = line_places({0: [18], 1: [11], 2: [17]})
+    planner = Planner("F(a | b) & G !c", "abcd", exclusive=True)
+    assert targets(planner.plan(places)) == ["a"]
+    detour = -2 * np.log(GAMMA)
+    careful = dataclasses.replace(places, detour=detour)
+    danger = careful.danger(planner.graph, (15,))
+    np.testing.assert_allclose(sorted(danger), [0.0, detour], atol=1e-12)
+    plan = planner.plan(careful)
+    assert targets(plan) == ["b"] and plan.cost == pytest.approx(-4 * np.log(GAMMA))
+    # c two moves off the way to a (excess of 2 moves: exactly one detour) costs nothing
+    off = dataclasses.replace(line_places({0: [18], 1: [11], 2: [19]}), detour=detour)
+    np.testing.assert_allclose(off.danger(planner.graph, (15,)), 0.0, atol=1e-12)
 
 
 @pytest.mark.parametrize("formula", ["F(a & F(b & F c)) & G !d", "GF(a & XF b) & G !c",

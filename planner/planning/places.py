@@ -47,6 +47,8 @@ class Places:
             near as ``arrive`` (``arrive`` itself where there is none), or None. The
             agent is then at either (:data:`Where`), and every leg from there is
             weighed by the mean of the values of its places.
+        detour: the cost of going around a letter to avoid that lies on the way
+            (:meth:`danger`; the executing agent's ``−2 log σ``); 0: none.
     """
 
     value: np.ndarray
@@ -54,6 +56,7 @@ class Places:
     start: int
     pairs: Values
     tie: np.ndarray | None = None
+    detour: float = 0.0
 
     def __call__(self, g_from: np.ndarray, g_to: np.ndarray) -> np.ndarray:
         return self.pairs(g_from, g_to)
@@ -71,9 +74,39 @@ class Places:
         return (ends[0],) if len(ends) == 1 else (ends[0], ends[-1])
 
     def weights_at(self, graph: GBGraph, where: Where) -> tuple[np.ndarray, np.ndarray]:
-        """Edge and hold weights ``([E], [N])`` of G_B with every leg from ``where``."""
+        """Edge and hold weights ``([E], [N])`` of G_B with every leg from ``where``, each
+        edge with its :meth:`danger` added."""
         row = self.row(where)
-        return weights(graph, lambda g_from, g_to: row[np.asarray(g_to)])
+        edge_w, hold_w = weights(graph, lambda g_from, g_to: row[np.asarray(g_to)])
+        if self.detour > 0:
+            edge_w = edge_w + self.danger(graph, where)
+        return edge_w, hold_w
+
+    def danger(self, graph: GBGraph, where: Where) -> np.ndarray:
+        """float ``[E]``: what going around the letters each edge avoids adds to it.
+
+        A leg from ``where`` to ``g`` that avoids ``k`` (a fatal negative literal of the
+        source's self-loop) and would cost ``x`` more by way of ``k``
+        (``x = −log V(where, k) − log V(k, g) + log V(where, g)``, about 0 when an
+        instance of ``k`` lies on a shortest way) meets ``k`` when ``x`` is below a
+        detour (:attr:`detour`), and pays what is left of it: ``max(0, detour − x)``
+        per avoided letter (a heuristic: a letter on the way costs one detour, one a
+        detour or more off the way nothing).
+        """
+        row = -np.log(np.maximum(self.row(where), 1e-12))
+        avoid = graph.loop_neg[graph.edge_src] & graph.node_fatal[graph.edge_src]
+        new = graph.edge_pos & ~graph.node_pos[graph.edge_src]
+        out = np.zeros(len(new))
+        for e in np.flatnonzero((new != 0) & ((avoid & ~graph.edge_pos) != 0)).tolist():
+            g = min(_bits(int(new[e])), key=lambda q: (-row[q], q))
+            for k in _bits(int(avoid[e] & ~graph.edge_pos[e])):
+                via = row[k] - np.log(max(self.row(self.after(where, k))[g], 1e-12))
+                out[e] += max(0.0, self.detour - (via - row[g]))
+        return out
+
+
+def _bits(mask: int) -> list[int]:
+    return [i for i in range(mask.bit_length()) if mask >> i & 1]
 
 
 def _arrivals(graph: GBGraph, places: Places, where: Where) -> list[Where | None]:
@@ -87,8 +120,7 @@ def _arrivals(graph: GBGraph, places: Places, where: Where) -> list[Where | None
     new = graph.edge_pos & ~graph.node_pos[graph.edge_src]
     out: list[Where | None] = [None] * len(new)
     for e in np.flatnonzero(new).tolist():
-        bits = [i for i in range(int(new[e]).bit_length()) if int(new[e]) >> i & 1]
-        out[e] = places.after(where, min(bits, key=lambda g: (row[g], g)))
+        out[e] = places.after(where, min(_bits(int(new[e])), key=lambda g: (row[g], g)))
     return out
 
 

@@ -191,11 +191,13 @@ class LTLAgent:
 
     def plan_values(self, obs: jax.Array) -> list[Values]:
         """Each episode's planner values at ``obs [N, O]``, one batched query: the
-        pairwise table, or places where 𝒱 locates them (:func:`gcrl_ltl.values.has_places`)."""
+        pairwise table, or places where 𝒱 locates them (:func:`gcrl_ltl.values.has_places`),
+        with a detour around a danger on the way costing ``-2 log σ`` (the agent's σ)."""
         if not has_places(self.goal_value_spec):
             return [planner_values(t) for t in np.asarray(self._table(obs))]
         tables = [np.asarray(x) for x in self._places(obs)]
-        return [planner_values(*row) for row in zip(*tables, strict=True)]
+        detour = execution_mod.default_margin(self.setup.sigma)
+        return [planner_values(*row, detour=detour) for row in zip(*tables, strict=True)]
 
     def make_plans(self, formulas: Sequence[str], obs: jax.Array, *, random_path: bool = False,
                    rng: np.random.Generator | None = None,

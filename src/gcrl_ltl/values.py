@@ -387,12 +387,14 @@ def goal_value_places(
 
 def planner_values(table: np.ndarray, value: np.ndarray | None = None,
                    arrive: np.ndarray | None = None,
-                   tie: np.ndarray | None = None) -> Values | Places:
+                   tie: np.ndarray | None = None, detour: float = 0.0) -> Values | Places:
     """One episode's values for the planner.
 
     Args:
         table: ``[P + 1, P]`` its row of :func:`goal_value_table`.
         value, arrive, tie: ``[C, P]`` its rows of :func:`goal_value_places`, or None.
+        detour: the cost of going around a letter to avoid on the way
+            (:attr:`planner.planning.places.Places.detour`).
 
     Returns:
         ``values(g_from, g_to)`` over ``table``, or :class:`~planner.planning.places.Places`
@@ -404,7 +406,8 @@ def planner_values(table: np.ndarray, value: np.ndarray | None = None,
     if value is None:
         return pairs
     return Places(np.asarray(value, np.float64), np.asarray(arrive, np.int64),
-                  value.shape[0] // 2, pairs, None if tie is None else np.asarray(tie, np.int64))
+                  value.shape[0] // 2, pairs, None if tie is None else np.asarray(tie, np.int64),
+                  detour)
 
 
 def init_goal_value(rng: jax.Array, base_size: int, goal_size: int,
