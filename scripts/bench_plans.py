@@ -4,6 +4,8 @@
     python scripts/bench_plans.py --env letters --episodes 1000
     python scripts/bench_plans.py --env zones --episodes 300 --families or seq_or
     python scripts/bench_plans.py --variants all         # + first step critic/𝒱, constant 𝒱
+    python scripts/bench_plans.py --env letters --variants planned pairwise random
+                                                         # places against pairwise values
 
 Per family and planning variant: success (the monitor's verdict), mean steps of
 the successful episodes, the optimum (LetterWorld: exact fewest moves over the

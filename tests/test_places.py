@@ -135,3 +135,27 @@ def test_letters_places_are_the_nearest_instances_on_the_torus():
     rolled, _ = letters_centre_on(jnp.asarray(obs.reshape(-1)), jnp.array(0), 12)
     np.testing.assert_array_equal(views[cell(3, 5)], np.asarray(rolled)[0])
     np.testing.assert_array_equal(views[centre], obs.reshape(-1))
+
+
+def test_the_letters_agent_plans_from_the_instances_it_will_reach():
+    # From the agent (row 3, col 3): a is 1 move away and leads to the c at (3, 0), 5
+    # moves from the nearest d; b is 3 away and leads to the c at (0, 4), next to a d.
+    # Pairwise 𝒱 sees the c -> d leg from the c nearest the agent, (3, 0), and takes a.
+    import jax
+    import jax.numpy as jnp
+
+    from gcrl_ltl.agent import LTLAgent
+
+    agent = LTLAgent.load("letters")
+    pairwise = LTLAgent(agent.setup, agent.params, agent.goal_vectors, agent.activation,
+                        dataclasses.replace(agent.goal_value_spec, places=False))
+    lm = agent.env.parse_layout(["....cd.", "....b..", ".......", "c.a....", ".......",
+                                 ".......", "...d..."])
+    state = jax.tree.map(lambda x: jnp.asarray(x)[None], agent.env.make_state(lm, np.array([3, 3])))
+    task = ["F((a | b) & F(c & F d))"]
+    assert isinstance(agent.plan_values(state.obs)[0], Places)
+    runs = [a.run_tasks(task, initial_state=state, timeout=30) for a in (agent, pairwise)]
+    plans = [a.make_plans(task, state.obs)[0] for a in (agent, pairwise)]
+    assert [targets(p)[0] for p in plans] == ["b", "a"]
+    assert all(r.success[0] for r in runs)
+    assert runs[0].steps[0] == 5 and runs[1].steps[0] > 5
