@@ -93,35 +93,41 @@ class Places:
         per avoided letter (a heuristic: a letter on the way costs one detour, one a
         detour or more off the way nothing).
         """
-        row = -np.log(np.maximum(self.row(where), 1e-12))
-        avoid = graph.loop_neg[graph.edge_src] & graph.node_fatal[graph.edge_src]
-        new = graph.edge_pos & ~graph.node_pos[graph.edge_src]
-        out = np.zeros(len(new))
-        for e in np.flatnonzero((new != 0) & ((avoid & ~graph.edge_pos) != 0)).tolist():
-            g = min(_bits(int(new[e])), key=lambda q: (-row[q], q))
-            for k in _bits(int(avoid[e] & ~graph.edge_pos[e])):
-                via = row[k] - np.log(max(self.row(self.after(where, k))[g], 1e-12))
-                out[e] += max(0.0, self.detour - (via - row[g]))
-        return out
+        cost = -np.log(np.maximum(self.row(where), 1e-12))                       # [P]
+        p = len(cost)
+        avoid = graph.loop_neg[graph.edge_src] & graph.node_fatal[graph.edge_src] \
+            & ~graph.edge_pos
+        goal = _leg_targets(graph, cost)
+        hit = _mask_bits(avoid, p) & (goal >= 0)[:, None]                       # [E, P]
+        penalty = np.zeros((p, p))                                               # [k, g]
+        for k in np.flatnonzero(hit.any(0)).tolist():
+            via = cost[k] - np.log(np.maximum(self.row(self.after(where, k)), 1e-12))
+            penalty[k] = np.maximum(0.0, self.detour - (via - cost))
+        return (hit * penalty[:, np.maximum(goal, 0)].T).sum(1)
 
 
-def _bits(mask: int) -> list[int]:
-    return [i for i in range(mask.bit_length()) if mask >> i & 1]
+def _mask_bits(masks: np.ndarray, p: int) -> np.ndarray:
+    """bool ``[E, p]``: the bits of each mask."""
+    return (masks[:, None] >> np.arange(p)) & 1 == 1
+
+
+def _leg_targets(graph: GBGraph, cost: np.ndarray) -> np.ndarray:
+    """int ``[E]``: the new proposition each edge's leg goes to, from a place whose
+    legs cost ``cost [P]`` (-1: none, the agent stays). Under several new propositions
+    the agent ends at the one it costs most to reach (the leg Eq. 6's max charges),
+    the lowest index among equals."""
+    new = graph.edge_pos & ~graph.node_pos[graph.edge_src]
+    bits = _mask_bits(new, len(cost))
+    goal = np.argmax(np.where(bits, cost, -np.inf), axis=1)
+    return np.where(bits.any(1), goal, -1)
 
 
 def _arrivals(graph: GBGraph, places: Places, where: Where) -> list[Where | None]:
     """Where the agent is after each edge ``[E]`` from ``where`` (None: the edge reaches
-    no new proposition, the agent stays).
-
-    Under a target of several new propositions the agent ends at the one it values
-    least (the leg Eq. 6's max charges).
-    """
-    row = places.row(where)
-    new = graph.edge_pos & ~graph.node_pos[graph.edge_src]
-    out: list[Where | None] = [None] * len(new)
-    for e in np.flatnonzero(new).tolist():
-        out[e] = places.after(where, min(_bits(int(new[e])), key=lambda g: (row[g], g)))
-    return out
+    no new proposition, the agent stays; :func:`_leg_targets`)."""
+    goal = _leg_targets(graph, -np.log(np.maximum(places.row(where), 1e-12))).tolist()
+    ends = {g: places.after(where, g) for g in set(goal) if g >= 0}
+    return [ends[g] if g >= 0 else None for g in goal]
 
 
 def place_distances(graph: GBGraph, places: Places, start: int | Sequence[int]):
