@@ -15,6 +15,12 @@ planner queries it at the state it plans from (Eq. 6 weighs an edge by
   :mod:`gcrl_ltl.goal_value_inputs`, which locate the instance of ``g_from`` the
   agent reaches; these also answer ``g_from = -1`` ("from where the agent stands").
 
+Where 𝒱's input locates the agent (``"letters_centred"``), :func:`goal_value_places`
+also gives the value of every goal from every *place* (cell) and where the agent is
+once it has reached it, so that the planner weighs each leg of a plan from where the
+previous one ended (:mod:`planner.planning.places`); :func:`planner_values` turns an
+episode's tables into the planner's values.
+
 Its data and regression live in :mod:`gcrl_ltl.goal_value_train`.
 """
 
