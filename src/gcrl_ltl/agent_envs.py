@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import importlib
 import importlib.resources
-import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,24 +26,13 @@ import jax.numpy as jnp
 import envs_mjx
 from envs_mjx.spec import EnvSpec
 from gcrl_ltl.checkpoint import (
+    CHECKPOINT_DIR,
     Checkpoint,
     CheckpointMismatchError,
     load_checkpoint,
     read_metadata,
 )
 from gcrl_ltl.reach_avoid import Decision
-
-
-def _shipped_dir() -> Path:
-    try:
-        return Path(str(importlib.resources.files("gcrl_ltl.checkpoints")))
-    except ModuleNotFoundError:  # a source tree on PYTHONPATH, not installed
-        return Path(__file__).resolve().parents[2] / "checkpoints"
-
-
-CHECKPOINT_DIR = Path(os.environ.get("GCRL_LTL_CHECKPOINTS") or _shipped_dir())
-"""Shipped checkpoints: the package data ``gcrl_ltl.checkpoints`` (``checkpoints/`` of the
-repository; env var ``GCRL_LTL_CHECKPOINTS`` to use another folder)."""
 
 
 @dataclass(frozen=True)

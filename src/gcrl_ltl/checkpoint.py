@@ -21,6 +21,7 @@ back into the structure of a template.
 from __future__ import annotations
 
 import contextlib
+import importlib.resources
 import json
 import os
 import tempfile
@@ -39,6 +40,20 @@ from gcrl_ltl.adam import AdamState
 
 FORMAT_VERSION = 1
 RESERVED = ("goal_vectors", "opt_state", "rng", "step", "__metadata__")
+
+
+def shipped_dir() -> Path:
+    """The folder of the committed weights: the package data ``gcrl_ltl.checkpoints`` of an
+    installed wheel, or ``checkpoints/`` of a source tree that is only on ``PYTHONPATH``."""
+    try:
+        return Path(str(importlib.resources.files("gcrl_ltl.checkpoints")))
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parents[2] / "checkpoints"
+
+
+CHECKPOINT_DIR = Path(os.environ.get("GCRL_LTL_CHECKPOINTS") or shipped_dir())
+"""Shipped checkpoints (:func:`shipped_dir`; the env var ``GCRL_LTL_CHECKPOINTS`` names
+another folder)."""
 
 
 class CheckpointMismatchError(ValueError):

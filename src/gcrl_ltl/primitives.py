@@ -80,6 +80,7 @@ from brax.envs.base import Env, State, Wrapper
 from envs_mjx.spec import SkillSpec
 from gcrl_ltl import checkpoint as ck
 from gcrl_ltl import nn
+from gcrl_ltl.checkpoint import CHECKPOINT_DIR
 from gcrl_ltl.ppo import PPOConfig, make_trainer
 from gcrl_ltl.wrappers import STEPS, EpisodeWrapper
 
@@ -100,8 +101,6 @@ sideways drift once under way, but after a switch they recover slowly (mean
 Eq. 7 reward 0.58 when the direction changes every 100 steps); with 0.005,
 1.41–1.45 m/s, 0.05–0.20 m/s drift, and 0.98 under switches every 100 steps.
 The agent switches primitives, so the committed weights use 0.005."""
-CHECKPOINT_DIR = Path(__file__).resolve().parents[2] / "checkpoints"
-"""Where the committed primitive weights are (`<SkillSpec.checkpoint>.npz` + `.json`)."""
 DEFAULT_CHECKPOINT = CHECKPOINT_DIR / "zone_primitives"
 """The committed ZoneEnv weights."""
 KIND = "primitives"
