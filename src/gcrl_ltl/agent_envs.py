@@ -67,6 +67,9 @@ class AgentEnv:
             ``"q"`` (the Q head, as the paper) or ``"policy"`` (``log π(a | s, g)``).
         avoid_temperature: randomness of the blocked action when avoiding
             (:func:`gcrl_ltl.reach_avoid.reach_avoid`); 0 is Fig. 5's argmax.
+        hold_approach: an agent over primitives brakes when fast and close on its way
+            into a region it is to hold (:func:`gcrl_ltl.holding.approach_brakes`);
+            False: the behaviour before (braking only once inside).
     """
 
     name: str
@@ -82,6 +85,7 @@ class AgentEnv:
     omega: float = 5.0
     action_scores: str = "q"
     avoid_temperature: float = 0.0
+    hold_approach: bool = True
 
 
 def drawing(spec: EnvSpec) -> Callable[..., str]:

@@ -196,7 +196,9 @@ def make_segment(agent: Any, timeout: int, exclusive: bool):
         decision = jax.vmap(rule, in_axes=(0, 0, 0, 0, 0, 0, None, 0, 0, 0))(
             q, v, pos, neg, avoid, stay, sigma, keys, hold, explore)
         prev = c.xy[jnp.maximum(c.t - 1, 0)]
-        state = jax.vmap(act)(c.state, decision, decision.holding, prev)
+        value = jax.vmap(holding.region_value)(v, pos)
+        state = jax.vmap(act)(c.state, decision, decision.holding, prev,
+                              holding.approaching(plans, c.ptr), value)
         labels = jax.vmap(env.labels)(state)
         new_letter = plan_arrays.letter_mask(labels)
         ptr = plan_arrays.advance(plans, c.ptr, new_letter)
