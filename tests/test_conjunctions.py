@@ -138,3 +138,28 @@ def test_a_conjunct_that_needs_a_fixed_step_is_named():
     assert is_large_conjunction(f, PROPS)
     with pytest.raises(NoExecutablePlanError, match="conjunct 'Xa'"):
         planner_for(f, PROPS, exclusive=True)
+
+
+@pytest.mark.parametrize("family", ["conjunctions_12", "depth_15"])
+def test_stacked_lookups_match_the_conjuncts_own_tables(family):
+    # The beam search reads all conjuncts at once (stacked tables, place values);
+    # the same answers as one conjunct at a time, on reachable product states.
+    rng = np.random.default_rng(3)
+    formulas = [f for f in sample_tasks(family, 30, PROPS, 2) if is_large_conjunction(f, PROPS)]
+    for f in formulas:
+        planner = planner_for(f, PROPS, exclusive=True)
+        comps = planner.components
+        state = np.stack([rng.integers(0, c.next.shape[0], 64) for c in comps], 1)
+        target = rng.integers(0, len(PROPS), 64)
+        fatal = np.zeros((64, len(PROPS)), bool)
+        final = np.ones(64, bool)
+        key = np.zeros(64, np.int64)
+        for i, c in enumerate(comps):
+            fatal |= c.next[state[:, i], 1:] < 0
+            final &= c.idle_ok[state[:, i]]
+            key = key * c.next.shape[0] + state[:, i]
+        key = key * len(PROPS) + target
+        np.testing.assert_array_equal(planner._fatal(state), fatal)
+        np.testing.assert_array_equal(planner._final(state), final)
+        np.testing.assert_array_equal(planner._keys(state, target), key)
+        assert len(np.unique(key)) == len({tuple(r) for r in np.c_[state, target]})

@@ -38,6 +38,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 
@@ -175,6 +176,59 @@ def _component(b: Buchi) -> _Component:
     return _Component(np.array(rows, np.int32), idle_ok)
 
 
+class _Stacked(NamedTuple):
+    """The conjuncts' tables stacked, for lookups of all conjuncts at once.
+
+    Row ``offset[i] + s`` is state ``s`` of conjunct ``i`` (``n`` conjuncts, ``R`` rows
+    in all, ``P`` propositions).
+
+    Attributes:
+        offset: int64 ``[n]`` first row of each conjunct.
+        next: int32 ``[R, P]`` the conjunct's state after proposition ``p``
+            (``_Component.next[:, 1:]``), -1: dead.
+        idle_ok: bool ``[R]``.
+        alive: int64 ``[R]`` bit ``p`` set where proposition ``p`` is not dead
+            (None when ``P`` exceeds 62 bits).
+        moves: int64 ``[R]`` bit ``p`` set where proposition ``p`` leads elsewhere
+            (to another state, or dead); None with ``alive``.
+    """
+
+    offset: np.ndarray
+    next: np.ndarray
+    idle_ok: np.ndarray
+    alive: np.ndarray | None
+    moves: np.ndarray | None
+
+
+def _stacked(components: Sequence[_Component]) -> _Stacked:
+    """The :class:`_Stacked` tables of the conjuncts."""
+    sizes = [c.next.shape[0] for c in components]
+    offset = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+    nxt = np.concatenate([c.next[:, 1:] for c in components]).astype(np.int32)
+    idle = np.concatenate([c.idle_ok for c in components]).astype(bool)
+    n_props = nxt.shape[1]
+    if n_props > 62:
+        return _Stacked(offset, nxt, idle, None, None)
+    own = np.concatenate([np.arange(k) for k in sizes])[:, None]
+    bits = np.int64(1) << np.arange(n_props, dtype=np.int64)
+    alive = ((nxt >= 0) * bits).sum(1)
+    moves = ((nxt != own) * bits).sum(1)
+    return _Stacked(offset, nxt, idle, alive, moves)
+
+
+def _first_occurrences(keys: np.ndarray) -> np.ndarray:
+    """Sorted positions of the first occurrence of each distinct key (int64 ``[M]``, or
+    rows ``[M, k]``): ``np.sort(np.unique(keys, axis=0, return_index=True)[1])``."""
+    if keys.ndim > 1:
+        return np.sort(np.unique(keys, axis=0, return_index=True)[1])
+    by_key = np.argsort(keys, kind="stable")
+    sorted_keys = keys[by_key]
+    first = np.empty(keys.shape[0], bool)
+    first[:1] = True
+    np.not_equal(sorted_keys[1:], sorted_keys[:-1], out=first[1:])
+    return np.sort(by_key[first])
+
+
 # ------------------------------------------------------------------ planner
 class ConjunctionPlanner:
     """Plans for a large conjunction by a beam search over its conjuncts' states.
@@ -207,6 +261,11 @@ class ConjunctionPlanner:
                     f"no executable plan for '{to_string(f)}': its conjunct "
                     f"'{to_string(part)}' needs a proposition at a fixed step "
                     "(now, or after X)") from None
+        self._tables = _stacked(self.components)
+        radix = [c.next.shape[0] for c in self.components] + [len(self.props)]
+        self._radix_fits = np.prod(np.array(radix, np.float64)) < 2.0 ** 62
+        # mixed-radix place values of (conjunct states, last target), see _keys
+        self._place = np.cumprod(np.array([1] + radix[:0:-1], np.int64))[::-1].copy()
         self._nodes: dict[tuple[int, ...], int] = {(0,) * len(self.components): 0}
         self._states: list[tuple[int, ...]] = [(0,) * len(self.components)]
         self.plan(None)  # fail now, not mid-run, if nothing is found
@@ -219,27 +278,21 @@ class ConjunctionPlanner:
 
     def _fatal(self, state: np.ndarray) -> np.ndarray:
         """bool ``[B, P]``: proposition ``i`` kills some conjunct from ``state [B, n]``."""
-        dead = np.zeros((state.shape[0], len(self.props)), bool)
-        for i, c in enumerate(self.components):
-            dead |= c.next[state[:, i], 1:] < 0
-        return dead
+        t = self._tables
+        return (t.next[state + t.offset] < 0).any(1)
 
     def _final(self, state: np.ndarray) -> np.ndarray:
-        ok = np.ones(state.shape[0], bool)
-        for i, c in enumerate(self.components):
-            ok &= c.idle_ok[state[:, i]]
-        return ok
+        """bool ``[B]``: every conjunct accepts ``∅^ω`` from ``state [B, n]``."""
+        t = self._tables
+        return t.idle_ok[state + t.offset].all(-1)
 
     def _keys(self, state: np.ndarray, target: np.ndarray) -> np.ndarray:
-        """One int64 per (product state ``[B, n]``, last target ``[B]``) when the
-        mixed-radix number fits, else the rows ``[B, n + 1]`` themselves."""
-        radix = [c.next.shape[0] for c in self.components] + [len(self.props)]
-        if np.prod(np.array(radix, np.float64)) >= 2.0 ** 62:
+        """One int64 per (product state ``[B, n]``, last target ``[B]``), the mixed-radix
+        number of the row ``(state, target)``, when it fits, else the rows
+        ``[B, n + 1]`` themselves."""
+        if not self._radix_fits:
             return np.concatenate([state, target[:, None]], 1)
-        key = np.zeros(state.shape[0], np.int64)
-        for col, r in zip(np.concatenate([state, target[:, None]], 1).T, radix, strict=True):
-            key = key * r + col
-        return key
+        return state.astype(np.int64) @ self._place[:-1] + target
 
     def _weights(self, values: Values | None) -> np.ndarray:
         """float64 ``[P + 1, P]``: Eq. 6 cost of reaching ``p`` from the current state
@@ -289,22 +342,29 @@ class ConjunctionPlanner:
         if self._final(beams[0])[0]:
             return []
         max_levels = sum(c.next.shape[0] for c in self.components) + 1
+        t = self._tables
         for level in range(max_levels):
             beam, last = beams[-1], targets[-1]
-            nxt = np.stack([c.next[beam[:, i], 1:] for i, c in enumerate(self.components)], -1)
-            ok = (nxt >= 0).all(-1) & (nxt != beam[:, None, :]).any(-1)  # [B, P]
-            b_idx, p_idx = np.nonzero(ok)
+            rows = beam + t.offset  # [B, n]
+            b_idx, p_idx = np.nonzero(self._moves(rows))
             if b_idx.size == 0:
                 break
             if rng is not None:  # random path: one uniformly random move
                 pick = int(rng.integers(b_idx.size))
                 b_idx, p_idx = b_idx[pick:pick + 1], p_idx[pick:pick + 1]
             new_cost = cost[b_idx] + w[last[b_idx] + 1, p_idx]
-            new_state = nxt[b_idx, p_idx]
+            if best is not None:  # no dearer plan is kept below (nor can it be best)
+                cheaper = np.flatnonzero(new_cost < best[0])
+                b_idx, p_idx, new_cost = b_idx[cheaper], p_idx[cheaper], new_cost[cheaper]
+                if b_idx.size == 0:
+                    break
+            new_state = t.next[rows[b_idx], p_idx[:, None]]  # [M, n]
             # one partial plan per (state, last target): the cheapest (ties: first found)
-            order = np.lexsort((np.arange(b_idx.size), new_cost))
-            _, first = np.unique(self._keys(new_state, p_idx)[order], axis=0, return_index=True)
-            keep = order[np.sort(first)]  # still sorted by cost
+            if new_cost[0] == new_cost.min() == new_cost.max():  # uniform weights
+                order = np.arange(new_cost.size)
+            else:
+                order = np.argsort(new_cost, kind="stable")
+            keep = order[_first_occurrences(self._keys(new_state, p_idx)[order])]
             final = self._final(new_state[keep])
             if final.any():
                 j = keep[int(np.flatnonzero(final)[0])]
@@ -328,6 +388,18 @@ class ConjunctionPlanner:
             steps.append((beams[lv - 1][parents[lv][j]], int(targets[lv][j])))
             j = parents[lv][j]
         return steps[::-1]
+
+    def _moves(self, rows: np.ndarray) -> np.ndarray:
+        """bool ``[B, P]``: proposition ``p`` is a move from product states whose
+        stacked rows are ``rows [B, n]``: no conjunct dies and some conjunct changes."""
+        t = self._tables
+        if t.alive is None:
+            nxt = t.next[rows]  # [B, n, P]
+            own = rows - t.offset
+            return (nxt >= 0).all(1) & (nxt != own[:, :, None]).any(1)
+        bits = (np.bitwise_and.reduce(t.alive[rows], axis=1)
+                & np.bitwise_or.reduce(t.moves[rows], axis=1))
+        return (bits[:, None] >> np.arange(len(self.props), dtype=np.int64)) & 1 != 0
 
     def _avoid(self, state: np.ndarray) -> int:
         """Bit mask of the propositions fatal at product state ``state [n]``."""
