@@ -180,6 +180,25 @@ def test_atomic_propositions_sorted() -> None:
     assert atomic_propositions(TRUE) == ()
 
 
+@settings(max_examples=300, deadline=None)
+@given(formulas(props=("a", "b", "c", "room_1")))
+def test_implication_props_from_the_children_sets(f: object) -> None:
+    # implication._props builds a formula's set from its subformulas' remembered sets
+    from planner.formulas.implication import _props
+
+    assert _props(f) == frozenset(atomic_propositions(f))
+    assert all(_props(g) == frozenset(atomic_propositions(g)) for g in _subformulas(f))
+
+
+def _subformulas(f: object) -> list:
+    out, todo = [], [f]
+    while todo:
+        g = todo.pop()
+        out.append(g)
+        todo += [getattr(g, k) for k in ("arg", "left", "right") if hasattr(g, k)]
+    return out
+
+
 _NNF_NODES = (Prop, And, Or, Next, Finally, Globally, Until, Release, WeakUntil, StrongRelease)
 
 

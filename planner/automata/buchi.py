@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import NamedTuple
 
 from planner.automata.scc import predecessors, reachable, strongly_connected_components
@@ -183,12 +184,14 @@ def accepts(b: Buchi, prefix_letters: Sequence[int], cycle_letters: Sequence[int
     return any(v % k in b.accepting and cyclic[v] for v in reach)
 
 
+@lru_cache(maxsize=4096)
 def trim(b: Buchi) -> Buchi:
     """The states reachable from the initial state and from which an accepting
     cycle is reachable, renumbered in breadth-first order (initial state 0).
 
     The initial state is always kept; if the language is empty the result has
-    that one state and no edges.
+    that one state and no edges. Remembered per automaton (automata are immutable
+    values; the planner, the conjunction split and the monitor trim the same ones).
     """
     live = live_states(b)
     if b.init not in live:

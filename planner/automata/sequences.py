@@ -29,7 +29,7 @@ from collections.abc import Iterator, Sequence
 from functools import lru_cache
 
 from planner.automata.buchi import Buchi, Edge
-from planner.automata.cube import simplify_cubes
+from planner.automata.cube import Cube, simplify_cubes
 from planner.formulas.ast import And, Finally, Formula, Globally, Or, Prop, negate
 
 _enabled = True
@@ -93,8 +93,11 @@ def _globally_depth(f: Formula) -> int:
     return depth
 
 
-def _chain_edges(masks: Sequence[int]) -> list[tuple[int, int, list[tuple[int, int]]]]:
-    """``(k, j, cubes)``: the guard from chain state ``k`` to ``j`` (``j = n``: done)."""
+@lru_cache(maxsize=4096)
+def _chain_edges(masks: tuple[int, ...]) -> tuple[tuple[int, int, tuple[Cube, ...]], ...]:
+    """``(k, j, cubes)``: the guard from chain state ``k`` to ``j`` (``j = n``: done).
+
+    Once per sequence of term masks: a sequence and its negation share them."""
     n = len(masks)
     out = []
     for k in range(n):
@@ -106,8 +109,8 @@ def _chain_edges(masks: Sequence[int]) -> list[tuple[int, int, list[tuple[int, i
             neg = masks[j] if j < n else 0
             cubes = [(p, neg) for p in product if not p & neg]
             if cubes:
-                out.append((k, j, simplify_cubes(cubes)))
-    return out
+                out.append((k, j, tuple(simplify_cubes(cubes))))
+    return tuple(out)
 
 
 def _minimal(masks: set[int]) -> set[int]:
@@ -143,7 +146,7 @@ def _sequence_automaton(f: Formula, props: tuple[str, ...]) -> Buchi | None:
             return None
     if terms is None:
         return None
-    masks = [sum(1 << props.index(p) for p in t) for t in terms]
+    masks = tuple(sum(1 << props.index(p) for p in t) for t in terms)
     n = len(masks)
     chain = _chain_edges(masks)
     if not positive:

@@ -184,7 +184,17 @@ def implies(f: Formula, g: Formula) -> bool:
 
 @lru_cache(maxsize=_CACHE)
 def _props(f: Formula) -> frozenset[str]:
-    return frozenset(atomic_propositions(f))
+    """The propositions of ``f``, from its children's (remembered) sets: asking for
+    every subformula of a deep formula costs its size once, not its size each time.
+    Recursive, as :func:`implies` (which runs on a stack sized for the formula)."""
+    if isinstance(f, Prop):
+        return frozenset((f.name,))
+    if isinstance(f, Unary):
+        return _props(f.arg)
+    if isinstance(f, Binary):
+        left, right = _props(f.left), _props(f.right)
+        return left if right <= left else right if left <= right else left | right
+    return frozenset()
 
 
 def _second(g: Formula) -> Formula:

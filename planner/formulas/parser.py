@@ -75,6 +75,10 @@ _SYMBOLS = (  # longest first
     ("(", "("),
     (")", ")"),
 )
+#: The symbols by their first character, longest first (what ``tokenize`` tries).
+_SYMBOLS_AT: dict[str, tuple[tuple[str, str], ...]] = {
+    c: tuple(item for item in _SYMBOLS if item[0][0] == c) for c in {s[0] for s, _ in _SYMBOLS}
+}
 _WORDS = {"true": "const", "false": "const", "xor": "xor"}
 _OPERATOR_LETTERS = {"F": "F", "G": "G", "X": "X", "U": "U", "R": "R", "V": "R", "W": "W", "M": "M"}
 _UNARY: dict[str, type[Unary]] = {"!": Not, "X": Next, "F": Finally, "G": Globally}
@@ -144,7 +148,7 @@ def tokenize(text: str) -> list[_Token]:
             tokens.append(_Token(_WORDS.get(word, "prop"), word, col))
             i = j
             continue
-        for symbol, kind in _SYMBOLS:
+        for symbol, kind in _SYMBOLS_AT.get(c, ()):
             if text.startswith(symbol, i):
                 tokens.append(_Token(kind, symbol, col))
                 i += len(symbol)
