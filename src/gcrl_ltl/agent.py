@@ -48,6 +48,7 @@ from gcrl_ltl.values import (
     q_all_goals,
     value_all_goals,
 )
+from planner._collect import few_full_collections
 from planner.planning.conjunctions import (
     ConjunctionMonitor,
     ConjunctionPlanner,
@@ -249,6 +250,7 @@ class LTLAgent:
         """Run ``episodes`` episodes of one formula; see :meth:`run_tasks`."""
         return self.run_tasks([formula] * episodes, seed=seed, **kwargs)
 
+    @few_full_collections()  # the batch's automata and plans: many long-lived objects
     def run_tasks(self, formulas: Sequence[str], seed: int = 0, *, timeout: int | None = None,
                   sigma: float | None = None, replan_every: int | None = None,
                   random_path: bool = False, initial_state: Any = None,
