@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from gcrl_ltl.tasks import sample_tasks
+from planner.automata.buchi import Edge
 from planner.formulas.semantics import holds
 from planner.planning import conjunctions
 from planner.planning.conjunctions import (
@@ -163,3 +164,12 @@ def test_stacked_lookups_match_the_conjuncts_own_tables(family):
         np.testing.assert_array_equal(planner._final(state), final)
         np.testing.assert_array_equal(planner._keys(state, target), key)
         assert len(np.unique(key)) == len({tuple(r) for r in np.c_[state, target]})
+
+
+def test_enabling_columns_are_the_letters_each_guard_enables():
+    letters = [0] + [1 << i for i in range(5)]
+    for pos in range(1 << 5):
+        for neg in range(1 << 5):
+            edge = Edge(0, 0, pos, neg)
+            expected = [c for c, letter in enumerate(letters) if edge.enabled(letter)]
+            assert conjunctions._enabling_columns(pos, neg, 5) == expected, (pos, neg)

@@ -115,6 +115,18 @@ def _idle_accepting(b: Buchi) -> frozenset[int]:
     return live_states(Buchi(b.props, b.n_states, b.init, b.accepting, idle))
 
 
+def _enabling_columns(pos: int, neg: int, n_props: int) -> list[int]:
+    """The letters ``∅, p_0 … p_{P-1}`` (columns ``0 … P``) on which the guard
+    ``(pos, neg)`` holds: ``∅`` iff no positive literal; ``p_i`` iff the positive
+    literals are at most ``p_i`` and ``p_i`` is not negated."""
+    if pos == 0:
+        return [0] + [i + 1 for i in range(n_props) if not neg >> i & 1]
+    if pos & (pos - 1) == 0:  # one positive literal
+        i = pos.bit_length() - 1
+        return [i + 1] if i < n_props and not neg >> i & 1 else []
+    return []
+
+
 def _component(b: Buchi) -> _Component:
     """Subset construction of ``b`` over the single-proposition letters, with the
     ``∅`` letters after each letter folded in; state 0 is the start.
@@ -126,9 +138,8 @@ def _component(b: Buchi) -> _Component:
     letters = [0] + [1 << i for i in range(len(b.props))]
     succ = [[0] * max(b.n_states, b.init + 1) for _ in letters]  # [c][q]: q's successors
     for e in b.edges:
-        for c, letter in enumerate(letters):
-            if e.enabled(letter):
-                succ[c][e.src] |= 1 << e.dst
+        for c in _enabling_columns(e.pos, e.neg, len(b.props)):
+            succ[c][e.src] |= 1 << e.dst
     stepped: dict[tuple[int, int], int] = {}
 
     def step(states: int, c: int) -> int:
