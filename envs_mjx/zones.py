@@ -648,11 +648,11 @@ def _zones_preset(hidden: tuple[int, ...]) -> dict:
         "ppo.seed": 0,
         # 𝒱 (Eq. 5) as shipped: zone-geometry input, sigmoid head, regressed per leg on
         # the discounted returns that the policy's mode obtains; the first step is scored
-        # by the critic.
+        # by 𝒱(s, -1, g) too (it chooses routes better than the critic: README, plan quality).
         "goal_value.input": "zones_geometry", "goal_value.head": "sigmoid",
         "goal_value.query": "leg", "goal_value.target": "return",
         "goal_value.rule": "policy_mode", "goal_value.gamma": 0.998,
-        "goal_value.first_step": "critic",
+        "goal_value.first_step": "goal_value",
         "goal_value.hidden": (128, 128), "goal_value.lr": 1e-3, "goal_value.rounds": 96,
         "goal_value.num_envs": 256, "goal_value.length": 1000,
         "goal_value.samples_per_round": 32768, "goal_value.epochs": 4,
