@@ -2,6 +2,7 @@
 
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from gcrl_ltl import plan_arrays
 from gcrl_ltl.reach_avoid import reach_avoid
@@ -83,3 +84,102 @@ def test_empty_cycle_becomes_a_self_looping_hold_step():
         ptr = plan_arrays.advance(arrays, ptr, jnp.array([letter], jnp.int32))
         assert int(ptr[0]) == 1
     assert np.asarray(arrays.stay)[0, 1] == A
+
+
+# Relative blocking: a (target) and b (danger), 4 actions; Q ≈ γ^steps with γ = 0.94.
+LEAD = 0.94 ** -0.5  # the target must be half a step nearer than the danger
+Q_NEXT_TO = jnp.array([
+    [1.02, 0.85, 0.80, 0.90],  # a: action 0 steps onto a, a cell next to b
+    [0.97, 0.80, 0.99, 0.85],  # b: action 2 steps onto b, action 0 next to it
+])
+
+
+def test_relative_blocking_lets_a_move_onto_a_target_beside_a_danger():
+    v = jnp.asarray([0.99, 0.99])
+    args = (jnp.int32(A), jnp.int32(0), jnp.int32(B), jnp.int32(0), 0.95)
+    fig5 = reach_avoid(Q_NEXT_TO, v, *args)
+    relative = reach_avoid(Q_NEXT_TO, v, *args, relative=LEAD)
+    assert bool(fig5.avoiding) and int(fig5.goal_action) == 3  # 0 is walled off by b
+    assert bool(relative.avoiding) and int(relative.goal_action) == 0
+
+
+def test_relative_blocking_still_blocks_a_move_onto_the_danger():
+    # action 0 now steps onto b, next to a: its target value is a step below b's
+    q = Q_NEXT_TO.at[0, 0].set(0.96).at[1, 0].set(1.0)
+    d = reach_avoid(q, jnp.asarray([0.99, 0.99]), jnp.int32(A), jnp.int32(0), jnp.int32(B),
+                    jnp.int32(0), 0.95, relative=LEAD)
+    assert bool(d.avoiding) and int(d.goal_action) not in (0, 2)
+
+
+def test_when_every_move_is_blocked_only_the_least_dangerous_remains():
+    q = jnp.array([
+        [0.99, 0.90, 0.98, 0.80],  # a: the target
+        [0.96, 0.98, 0.90, 0.99],  # b: danger, worst for action 3 (d)
+        [0.99, 0.85, 0.97, 0.86],  # c: danger
+    ])
+    d = reach_avoid(q, jnp.asarray([0.9, 0.99, 0.99]), jnp.int32(A), jnp.int32(0),
+                    jnp.int32(B | C), jnp.int32(0), 0.95)
+    # the most dangerous of each move: 0.99, 0.98, 0.97, 0.99 -> only action 2 is left
+    # (blocking d alone would take action 0, straight onto c)
+    assert bool(d.avoiding) and int(d.goal_action) == 2
+
+
+def test_tried_actions_come_last_but_never_before_blocked_ones():
+    def tried(*counts):
+        return jnp.asarray(counts, jnp.int32)
+
+    free = [0.1, 0.5, 0.2]
+    assert int(decide(free, pos=B, avoid=C).goal_action) == 1
+    again = reach_avoid(Q, jnp.asarray(free), jnp.int32(B), jnp.int32(0), jnp.int32(C),
+                        jnp.int32(0), 0.9, tried=tried(0, 1, 0, 0))
+    assert int(again.goal_action) == 2  # the second best for b
+    danger = jnp.asarray([0.1, 0.5, 0.95])
+    args = (Q, danger, jnp.int32(B), jnp.int32(0), jnp.int32(C), jnp.int32(0), 0.9)
+    # 1 is blocked (towards c), 2 was tried: the best of the others for b is action 0
+    assert int(reach_avoid(*args, tried=tried(0, 0, 1, 0)).goal_action) == 0
+    # the blocked action 1 (towards c) stays blocked although it is the only untried one
+    assert int(reach_avoid(*args, tried=tried(1, 0, 1, 1)).goal_action) == 2
+
+
+def test_tried_here_counts_the_actions_taken_at_the_current_position():
+    from gcrl_ltl.execution import tried_here
+
+    seen_xy = jnp.asarray([[[1, 2], [1, 3], [1, 2], [1, 2], [0, 0]]], jnp.float32)
+    seen_action = jnp.asarray([[3, 2, 3, 0, -1]], jnp.int32)
+    counts = tried_here(seen_xy, seen_action, jnp.asarray([[1.0, 2.0]]), 4)
+    assert counts.tolist() == [[1, 0, 0, 2]]
+    # an empty slot at the current position counts nothing
+    assert tried_here(seen_xy, seen_action, jnp.asarray([[0.0, 0.0]]), 4).tolist() == [[0] * 4]
+
+
+# A held-out layout (test split, seed 0, episode 286) where both cells of i lie next to
+# an l that must be avoided until i: Fig. 5 walls i off (Q(s, l, a) ≥ σ for both moves
+# onto i) and the agent loops beside it until the timeout.
+WALLED = (".ag.i..", "..e.cj.", "jdh....", "..f..k.", "g.ka..h", "..el.f.", "bbd.lic")
+WALLED_TASK = "(!f U c) & (!l U (i & (!b U h)))"
+
+
+@pytest.fixture(scope="module")
+def letters_agent():
+    from gcrl_ltl.agent import LTLAgent
+
+    return LTLAgent.load("letters")
+
+
+@pytest.mark.parametrize("lead", [None, 0.5])
+def test_a_target_beside_a_danger_is_reached_with_relative_blocking(letters_agent, lead,
+                                                                     monkeypatch):
+    import jax
+
+    from gcrl_ltl import execution
+
+    monkeypatch.setattr(execution, "TARGET_LEAD", lead)
+    letters_agent._segments.clear()
+    env = letters_agent.env
+    layout = jnp.asarray(env.parse_layout(WALLED))
+    state = jax.vmap(env.make_state)(layout[None], jnp.asarray([[5, 0]], jnp.int32))
+    r = letters_agent.run_tasks([WALLED_TASK], seed=0, timeout=75, sigma=0.95,
+                                initial_state=state)
+    letters_agent._segments.clear()
+    assert int(r.verdicts[0]) != -1  # never on a danger
+    assert bool(r.success[0]) == (lead is not None)

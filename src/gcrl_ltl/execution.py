@@ -79,6 +79,10 @@ class Segment(NamedTuple):
         stalled: int32 ``[N]`` steps the danger rule turned the agent away since its
             last plan step or plan (a detour that does not get anywhere).
         stuck: bool ``[N]`` ``stalled`` reached the patience (only where relaxable).
+        seen_xy: float ``[N, M, 2]`` positions of the last ``M`` steps since the last plan
+            step or plan (a ring, slot ``t % M``), and
+        seen_action: int32 ``[N, M]`` the action taken there (-1: an empty slot); see
+            :func:`tried_here`.
     """
 
     state: Any
@@ -91,6 +95,30 @@ class Segment(NamedTuple):
     progress: jax.Array
     stalled: jax.Array
     stuck: jax.Array
+    seen_xy: jax.Array
+    seen_action: jax.Array
+
+
+#: Steps by which a move must bring the target nearer than a danger for the danger not to
+#: block it (``relative`` of :func:`gcrl_ltl.reach_avoid.reach_avoid`, Q scores only; None:
+#: Fig. 5's blocking).
+TARGET_LEAD: float | None = 0.5
+#: Steps of (position, action) memory of the tracked rollout (:func:`tried_here`).
+MEMORY = 16
+
+
+def tried_here(seen_xy: jax.Array, seen_action: jax.Array, xy: jax.Array,
+               num_actions: int) -> jax.Array:
+    """int32 ``[N, A]``: how often each action was taken at the current position ``xy``
+    ``[N, 2]`` within the memory (``seen_xy`` ``[N, M, 2]``, ``seen_action`` ``[N, M]``)."""
+    here = jnp.all(seen_xy == xy[:, None, :], axis=-1) & (seen_action >= 0)
+    taken = seen_action[..., None] == jnp.arange(num_actions)
+    return jnp.sum(here[..., None] & taken, axis=1, dtype=jnp.int32)
+
+
+def empty_memory(n: int) -> tuple[jax.Array, jax.Array]:
+    """``(seen_xy, seen_action)`` of ``n`` episodes with nothing remembered."""
+    return jnp.zeros((n, MEMORY, 2), jnp.float32), jnp.full((n, MEMORY), -1, jnp.int32)
 
 
 def default_patience(timeout: int) -> int:
@@ -174,12 +202,15 @@ def make_segment(agent: Any, timeout: int, exclusive: bool):
     patience = default_patience(timeout)
     env, setup = agent.env, agent.setup
     act = holding.acting(setup)
-    def rule(q, v, pos, neg, avoid, stay, sigma, rng, hold, explore):
+    q_scores = setup.action_scores == "q"
+    relative = setup.gamma ** -TARGET_LEAD if q_scores and TARGET_LEAD is not None else None
+
+    def rule(q, v, pos, neg, avoid, stay, sigma, rng, hold, explore, tried):
         temperature = jnp.where(explore, ESCAPE_TEMPERATURE,
                                 jnp.float32(setup.avoid_temperature))
         return reach_avoid(q, v, pos, neg, avoid, stay, sigma, rng, temperature=temperature,
-                           danger_from_q=setup.action_scores == "q", hold=hold,
-                           explore=explore)
+                           danger_from_q=q_scores, hold=hold, explore=explore,
+                           relative=relative, tried=tried)
 
     def step(c: Segment, plans, tabs, tracked, relaxable, sigma, key) -> Segment:
         letter = plan_arrays.letter_mask(c.labels[c.t])
@@ -193,8 +224,10 @@ def make_segment(agent: Any, timeout: int, exclusive: bool):
         keys = jax.random.split(jax.random.fold_in(key, c.t), c.ptr.shape[0])
         # a detour that keeps failing is broken up by drawing the actions at random
         explore = c.stalled >= patience
-        decision = jax.vmap(rule, in_axes=(0, 0, 0, 0, 0, 0, None, 0, 0, 0))(
-            q, v, pos, neg, avoid, stay, sigma, keys, hold, explore)
+        # actions already taken here for this plan step come last (no loops)
+        tried = tried_here(c.seen_xy, c.seen_action, c.xy[c.t], q.shape[-1])
+        decision = jax.vmap(rule, in_axes=(0, 0, 0, 0, 0, 0, None, 0, 0, 0, 0))(
+            q, v, pos, neg, avoid, stay, sigma, keys, hold, explore, tried)
         prev = c.xy[jnp.maximum(c.t - 1, 0)]
         state = jax.vmap(act)(c.state, decision, decision.holding, prev)
         labels = jax.vmap(env.labels)(state)
@@ -205,9 +238,14 @@ def make_segment(agent: Any, timeout: int, exclusive: bool):
         progress = ptr != c.ptr
         turned = decision.avoiding & ~plans.hold[rows, c.ptr]
         stalled = jnp.where(progress, 0, c.stalled + turned.astype(jnp.int32))
+        slot = c.t % MEMORY
+        seen_xy = c.seen_xy.at[:, slot].set(c.xy[c.t])
+        seen_action = jnp.where(progress[:, None], -1,
+                                c.seen_action.at[:, slot].set(decision.goal_action))
         return Segment(state, ptr, row, c.t + 1, c.labels.at[c.t + 1].set(labels),
                        c.xy.at[c.t + 1].set(jax.vmap(setup.position)(state)), deviated,
-                       progress, stalled, relaxable & (stalled >= patience))
+                       progress, stalled, relaxable & (stalled >= patience), seen_xy,
+                       seen_action)
 
     @jax.jit
     def run(carry: Segment, t_end, plans, tabs, tracked, relaxable, stop_on_progress, sigma,
@@ -377,7 +415,8 @@ def rollout(agent: Any, formulas: Sequence[str], state: Any, *, timeout: int, si
         jnp.zeros((timeout + 1, n, p), bool).at[0].set(labels0),
         jnp.zeros((timeout + 1, n, 2), jnp.float32).at[0].set(
             jax.vmap(setup.position)(state)),
-        jnp.zeros(n, bool), jnp.zeros(n, bool), jnp.zeros(n, jnp.int32), jnp.zeros(n, bool))
+        jnp.zeros(n, bool), jnp.zeros(n, bool), jnp.zeros(n, jnp.int32), jnp.zeros(n, bool),
+        *empty_memory(n))
     relaxed = np.zeros(n, bool)  # gave up avoiding costly letters (stuck detouring)
     replans = np.zeros(n, np.int64)
     strict = np.zeros(n, np.int64)  # letters that took each episode off its plan
@@ -420,8 +459,11 @@ def rollout(agent: Any, formulas: Sequence[str], state: Any, *, timeout: int, si
             else:
                 arrays = plan_arrays.replace_rows(arrays, idx, [plans[i] for i in idx],
                                                   [node_states[i] for i in idx])
-            carry = carry._replace(ptr=jnp.where(jnp.asarray(fresh), 0, carry.ptr),
-                                   stalled=jnp.where(jnp.asarray(fresh), 0, carry.stalled))
+            new_plan = jnp.asarray(fresh)
+            carry = carry._replace(
+                ptr=jnp.where(new_plan, 0, carry.ptr),
+                stalled=jnp.where(new_plan, 0, carry.stalled),
+                seen_action=jnp.where(new_plan[:, None], -1, carry.seen_action))
             plan_starts = np.where(fresh, sources, plan_starts)
     traces = np.asarray(carry.labels).transpose(1, 0, 2)
     positions = np.asarray(carry.xy).transpose(1, 0, 2)

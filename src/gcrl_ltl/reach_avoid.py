@@ -64,6 +64,14 @@ def mask_to_bool(mask: jax.Array, num_props: int) -> jax.Array:
     return ((mask >> jnp.arange(num_props, dtype=jnp.int32)) & 1).astype(bool)
 
 
+def untried_first(score: jax.Array, tried: jax.Array) -> jax.Array:
+    """``[A]`` scores that rank actions by how often they were tried (fewest first), then
+    by ``score`` ``[A]``: each try costs more than the whole spread of the scores, so that
+    a softmax over them (temperature ≤ 1) also keeps to the least tried actions."""
+    spread = jnp.max(score) - jnp.min(score) + 1.0
+    return score - spread * tried.astype(score.dtype)
+
+
 def reach_avoid(
     q: jax.Array,
     v: jax.Array,
@@ -77,6 +85,8 @@ def reach_avoid(
     danger_from_q: bool = False,
     hold: jax.Array | bool = False,
     explore: jax.Array | None = None,
+    relative: float | None = None,
+    tried: jax.Array | None = None,
 ) -> Decision:
     """Fig. 5 for one state.
 
@@ -104,6 +114,17 @@ def reach_avoid(
             ``softmax(score / temperature)`` (and the blocked one from the actions
             other than ``d``): an executing agent whose detours keep failing breaks
             out of the deterministic loop. Needs ``rng``.
+        relative: a ratio ``r ≥ 1``; block an action for a danger ``g_k`` only where
+            it does not lead to the target clearly sooner than to ``g_k``,
+            ``r · Q(s, g_k, a) ≥ score(a)`` (Q scores, ``Q ≈ γ^steps``: ``r = γ^-h``
+            asks the target to be ``h`` steps nearer): a move onto a target cell next to
+            a danger (``Q(s, g_k, a)`` above σ, yet one step below the target's) stays
+            allowed. None: Fig. 5's blocking of ``d`` and of every ``Q(s, g_k', a) ≥ σ``.
+        tried: int ``[A]``, how often each action was already taken from this very
+            state while pursuing this target (see :func:`untried_first`): among the
+            actions not blocked, the less tried ones come first, then the score. A
+            memoryless rule that takes the same action in the same state again is in
+            a loop (a blocked goal action and the way back alternating); None: no memory.
 
     Returns:
         The :class:`Decision`.
@@ -124,6 +145,7 @@ def reach_avoid(
         neg.any(), leave_score, jnp.where(stay_b.any(), stay_score, jnp.zeros(num_actions))
     )
     score = jnp.where(has_pos, reach_score, fallback)
+    ranked = score if tried is None else untried_first(score, tried)
 
     near_target = has_pos & (jnp.min(jnp.where(pos, v, big)) >= sigma)
     danger_set = mask_to_bool(avoid, num_props) | (neg & near_target)
@@ -137,11 +159,15 @@ def reach_avoid(
     # Besides d, block every action whose own Q towards any danger within reach is ≥ σ
     # (a second copy of the danger next to the agent); never fires for log-π scores.
     close = danger_set & (v_danger >= sigma)
-    into = jnp.any(close[:, None] & (q >= sigma), axis=0)
-    blocked_actions = (jnp.arange(num_actions) == dangerous) | into
-    blocked_actions = jnp.where(blocked_actions.all(), jnp.arange(num_actions) == dangerous,
-                                blocked_actions)
-    blocked = jnp.where(blocked_actions, -big, score)
+    toward = (relative * q >= score[None, :]) if relative else jnp.ones_like(q, bool)
+    into = jnp.any(close[:, None] & (q >= sigma) & toward, axis=0)
+    blocked_actions = ((jnp.arange(num_actions) == dangerous) & toward[k]) | into
+    # Everything blocked (dangers on several sides): only the least dangerous moves remain.
+    danger_of = jnp.max(jnp.where(close[:, None], q, -big), axis=0)
+    least = (danger_of > jnp.min(danger_of)) | (jnp.arange(num_actions) == dangerous)
+    least = jnp.where(least.all(), jnp.arange(num_actions) == dangerous, least)
+    blocked_actions = jnp.where(blocked_actions.all(), least, blocked_actions)
+    blocked = jnp.where(blocked_actions, -big, ranked)
     if isinstance(temperature, float | int):
         if temperature > 0 and rng is not None:
             around = jax.random.categorical(rng, blocked / temperature)
@@ -154,9 +180,9 @@ def reach_avoid(
         k1, k2 = jax.random.split(rng)
         t = jnp.maximum(jnp.asarray(temperature, jnp.float32), 1e-6)
         around = jnp.where(explore, jax.random.categorical(k1, blocked / t), around)
-        free = jnp.where(explore, jax.random.categorical(k2, score / t), jnp.argmax(score))
+        free = jnp.where(explore, jax.random.categorical(k2, ranked / t), jnp.argmax(ranked))
     else:
-        free = jnp.argmax(score)
+        free = jnp.argmax(ranked)
     holding = jnp.asarray(hold) & stay_b.any()
     goal_action = jnp.where(avoiding, around,
                             jnp.where(holding, jnp.argmax(stay_score), free))
