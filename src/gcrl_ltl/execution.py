@@ -103,7 +103,8 @@ class Segment(NamedTuple):
 #: block it (``relative`` of :func:`gcrl_ltl.reach_avoid.reach_avoid`, Q scores only; None:
 #: Fig. 5's blocking).
 TARGET_LEAD: float | None = 0.5
-#: Steps of (position, action) memory of the tracked rollout (:func:`tried_here`).
+#: Steps of (position, action) memory of the tracked rollout (:func:`tried_here`), used
+#: where actions are scored by Q (moves whose outcome the position decides).
 MEMORY = 16
 
 
@@ -224,8 +225,10 @@ def make_segment(agent: Any, timeout: int, exclusive: bool):
         keys = jax.random.split(jax.random.fold_in(key, c.t), c.ptr.shape[0])
         # a detour that keeps failing is broken up by drawing the actions at random
         explore = c.stalled >= patience
-        # actions already taken here for this plan step come last (no loops)
-        tried = tried_here(c.seen_xy, c.seen_action, c.xy[c.t], q.shape[-1])
+        # actions already taken here for this plan step come last (no loops); only where
+        # the position is the state (Q-scored moves: a robot at rest repeats its position)
+        tried = (tried_here(c.seen_xy, c.seen_action, c.xy[c.t], q.shape[-1]) if q_scores
+                 else None)
         decision = jax.vmap(rule, in_axes=(0, 0, 0, 0, 0, 0, None, 0, 0, 0, 0))(
             q, v, pos, neg, avoid, stay, sigma, keys, hold, explore, tried)
         prev = c.xy[jnp.maximum(c.t - 1, 0)]

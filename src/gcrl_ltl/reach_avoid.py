@@ -124,7 +124,8 @@ def reach_avoid(
             state while pursuing this target (see :func:`untried_first`): among the
             actions not blocked, the less tried ones come first, then the score. A
             memoryless rule that takes the same action in the same state again is in
-            a loop (a blocked goal action and the way back alternating); None: no memory.
+            a loop (a blocked goal action and the way back alternating). Only for targets
+            with positive literals; None: no memory.
 
     Returns:
         The :class:`Decision`.
@@ -145,7 +146,8 @@ def reach_avoid(
         neg.any(), leave_score, jnp.where(stay_b.any(), stay_score, jnp.zeros(num_actions))
     )
     score = jnp.where(has_pos, reach_score, fallback)
-    ranked = score if tried is None else untried_first(score, tried)
+    # the memory ranks moves towards a target only (none once the task asks for nothing)
+    ranked = score if tried is None else jnp.where(has_pos, untried_first(score, tried), score)
 
     near_target = has_pos & (jnp.min(jnp.where(pos, v, big)) >= sigma)
     danger_set = mask_to_bool(avoid, num_props) | (neg & near_target)
