@@ -9,12 +9,12 @@ disjuncts several legs ahead (``F((a | b) & F((c | d) & …))``) is made on wron
 
 :class:`Places` describes the agent's *places* (LetterWorld: the cells of the grid),
 with the value of reaching each proposition from each place and the place where the
-agent is once it has. :func:`place_lasso` searches the prefix over pairs (G_B node,
-place): an edge out of a node is weighed by Eq. 6 with the values of the place the
-path has brought the agent to, and moves it to the place it arrives at. Cycles (the
-ω part of a lasso) and the cost to go that decides which letters to avoid keep the
-pairwise values (:attr:`Places.pairs`). With one place per proposition (``arrive[m,
-g]`` the place of ``g`` whatever ``m``) this is the pairwise search.
+agent is once it has. :func:`planner.planning.search.place_lasso` searches the prefix
+over pairs (G_B node, place): an edge out of a node is weighed by Eq. 6 with the values
+of the place the path has brought the agent to, and moves it to the place it arrives at.
+Cycles (the ω part of a lasso) and the cost to go that decides which letters to avoid
+keep the pairwise values (:attr:`Places.pairs`). With one place per proposition
+(``arrive[m, g]`` the place of ``g`` whatever ``m``) this is the pairwise search.
 """
 
 from __future__ import annotations
@@ -180,36 +180,3 @@ def place_path(pred, pair: tuple[int, Where]) -> list[int]:
         e, pair = pred[pair]
         path.append(e)
     return path[::-1]
-
-
-def place_lasso(graph: GBGraph, places: Places, omega: float = 5.0,
-                start: int | Sequence[int] = 0, avoid_margin: float | None = None,
-                avoid_strict: int = 0):
-    """The least-cost accepting lasso with a place-aware prefix, or None.
-
-    The prefix to each accepting node is the cheapest over the places it can be
-    reached at (:func:`place_distances`); its cycle, the cost to go and the avoid
-    sets are those of :func:`planner.planning.search.best_lasso` under the pairwise
-    values. Ties go to fewer steps, then to the lowest (node, where).
-    """
-    from planner.planning.search import _cycles, _lasso_plan, cost_to_go
-
-    edge_w, hold_w = weights(graph, places.pairs)
-    cycles = _cycles(graph, edge_w, hold_w)
-    best, pred = place_distances(graph, places, start)
-    found = None
-    for pair, (cost, steps) in best.items():
-        if pair[0] not in cycles:
-            continue
-        cyc_key, cyc = cycles[pair[0]]
-        key = (cost + omega * cyc_key[0], steps + cyc_key[1], pair)
-        if found is None or key < found[0]:
-            found = (key, cyc)
-    if found is None:
-        return None
-    (cost, _, pair), cycle = found
-    prefix = place_path(pred, pair)
-    origin = int(graph.edge_src[prefix[0]]) if prefix else pair[0]
-    togo = None if avoid_margin is None else cost_to_go(graph, edge_w, hold_w, omega)
-    return _lasso_plan(graph, pair[0], prefix, cycle, cost, origin, togo, avoid_margin,
-                       avoid_strict)

@@ -42,7 +42,7 @@ from planner.errors import (
     UnsatisfiableError,
 )
 from planner.planning.graph import GBGraph, Values, build_graph, weights
-from planner.planning.places import Places, place_lasso
+from planner.planning.places import Places, place_distances, place_path
 from planner.planning.spec import Spec, checked_props, describe, planning_automaton
 
 __all__ = [
@@ -481,6 +481,37 @@ def _prepare(spec: Spec, props: tuple[str, ...] | None, exclusive: bool,
     return graph
 
 
+def place_lasso(graph: GBGraph, places: Places, omega: float = 5.0,
+                start: int | Sequence[int] = 0, avoid_margin: float | None = None,
+                avoid_strict: int = 0):
+    """The least-cost accepting lasso with a place-aware prefix, or None.
+
+    The prefix to each accepting node is the cheapest over the places it can be
+    reached at (:func:`place_distances`); its cycle, the cost to go and the avoid
+    sets are those of :func:`best_lasso` under the pairwise
+    values. Ties go to fewer steps, then to the lowest (node, where).
+    """
+    edge_w, hold_w = weights(graph, places.pairs)
+    cycles = _cycles(graph, edge_w, hold_w)
+    best, pred = place_distances(graph, places, start)
+    found = None
+    for pair, (cost, steps) in best.items():
+        if pair[0] not in cycles:
+            continue
+        cyc_key, cyc = cycles[pair[0]]
+        key = (cost + omega * cyc_key[0], steps + cyc_key[1], pair)
+        if found is None or key < found[0]:
+            found = (key, cyc)
+    if found is None:
+        return None
+    (cost, _, pair), cycle = found
+    prefix = place_path(pred, pair)
+    origin = int(graph.edge_src[prefix[0]]) if prefix else pair[0]
+    togo = None if avoid_margin is None else cost_to_go(graph, edge_w, hold_w, omega)
+    return _lasso_plan(graph, pair[0], prefix, cycle, cost, origin, togo, avoid_margin,
+                       avoid_strict)
+
+
 class Planner:
     """Plans for one task: translate and build G_B once, then plan per episode.
 
@@ -540,7 +571,7 @@ class Planner:
             values: ``values(g_from, g_to) -> [Q]`` goal values at the current
                 state, called at most once; None for uniform weights; a
                 :class:`~planner.planning.places.Places` plans the prefix with legs
-                from where the previous one ended (:func:`~planner.planning.places.place_lasso`).
+                from where the previous one ended (:func:`place_lasso`).
             random_path: pick a random finite-weight lasso instead (App. F.3).
             rng: generator or seed for ``random_path``.
             start: G_B node to plan from (``PlanStep.node`` of the last step
