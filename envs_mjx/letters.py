@@ -485,7 +485,11 @@ SPEC = EnvSpec(
     # targets that sit beside one; σ = 0.95 blocks only moves onto it
     # (`python scripts/table3_sigma.py --env letters`). Q differs by ~6 % per step, so
     # argmax blocking loops between two cells: a little randomness breaks the loops.
-    agent=AgentSettings(sigma=0.95, exclusive=True, action_scores="q", avoid_temperature=0.05),
+    # Since the rule blocks a move only when it brings the danger nearer than the target
+    # (`reach_avoid(relative=...)`), validation episodes choose σ = 0.90 over 0.95
+    # (`python scripts/table1_letters.py --sigmas 0.9 0.95`: 0.999 vs 0.998 on validation
+    # layouts; avoidance on test layouts 0.991 at 0.90).
+    agent=AgentSettings(sigma=0.90, exclusive=True, action_scores="q", avoid_temperature=0.05),
     presets=frozen(letters=frozen(_letters_preset())),
     families=frozen(
         partially_ordered=TaskFamily("eventually", 75, "Eventually_1_5_1_4", frozen(
