@@ -43,7 +43,7 @@ within a column), best of 2 interleaved rounds (`python scripts/bench_envs.py
 
 Throughput of the chosen model (`python scripts/bench_envs.py --env ant16rooms
 --batch 1024 --steps 10 --repeats 3`, env steps/s; `env` = `Ant16Rooms.step` +
-`labels`, `env+reset` = the same under `gcrl_ltl.wrappers.EpisodeWrapper`, which
+`labels`, `env+reset` = the same under `gcrl_ltl.rl.wrappers.EpisodeWrapper`, which
 computes a reset every step): bare physics 6.6k, env 6.7k (1.02×), env+reset
 6.8k (1.03×): the env adds nothing measurable to the physics.
 
@@ -693,7 +693,7 @@ SPEC = EnvSpec(
     ),
     position=_position,
     layout=_layout,
-    draw="gcrl_ltl.plotting:plot_ant16rooms",
+    draw="gcrl_ltl.rendering.plotting:plot_ant16rooms",
     skills=ANT_SKILLS,
 )
 """Ant-16rooms for the rest of the project (`envs_mjx.spec`). φ8 counts as a success

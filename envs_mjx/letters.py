@@ -508,6 +508,6 @@ SPEC = EnvSpec(
     ),
     position=_position,
     layout=_layout,
-    draw="gcrl_ltl.plotting:draw_letters",
+    draw="gcrl_ltl.rendering.plotting:draw_letters",
 )
 """LetterWorld for the rest of the project (`envs_mjx.spec`)."""

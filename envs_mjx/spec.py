@@ -7,9 +7,9 @@ evaluation suites — reads that spec: the CLI, the trainer, the agent, the
 suites and the table scripts never name an environment.
 
 The spec is plain data and callables (no import of `gcrl_ltl`, so `envs_mjx`
-stays below it): presets are dotted overrides of `gcrl_ltl.config.TrainConfig`
+stays below it): presets are dotted overrides of `gcrl_ltl.training.config.TrainConfig`
 (`{"ppo.lr": 3e-4, ...}`), task families name one of the generic samplers of
-`gcrl_ltl.tasks` with its parameters. Values fixed by training (γ, goal
+`gcrl_ltl.evaluation.tasks` with its parameters. Values fixed by training (γ, goal
 vectors, the episode length) are read back from a checkpoint's metadata, not
 declared here.
 """
@@ -32,7 +32,7 @@ class TaskFamily:
     """A named family of task formulas.
 
     Attributes:
-      sampler: name of a generic sampler of `gcrl_ltl.tasks.SAMPLERS`
+      sampler: name of a generic sampler of `gcrl_ltl.evaluation.tasks.SAMPLERS`
         (`"eventually"`, `"until"`, `"pattern"`, `"fixed"`).
       timeout: step limit of an episode in the paper's evaluation.
       description: one line, for listings.
@@ -92,7 +92,7 @@ class SkillSpec:
         the skill reward for moving along the world-frame unit vector `axis`
         (`velocity` = planar displacement / dt).
       episode_length: training episode length.
-      ppo: dotted overrides of `gcrl_ltl.ppo.PPOConfig` for training the skills.
+      ppo: dotted overrides of `gcrl_ltl.rl.ppo.PPOConfig` for training the skills.
       commands: the agent's discrete actions over the skills: `"single"` (the 4
         primitives, as the paper's ZoneEnv) or `"mixes"` (the 16 normalised
         mixes of the reference's Ant); the skills are trained on the same set.

@@ -75,7 +75,7 @@ best of 3 interleaved rounds (`python scripts/bench_envs.py --batch 4096
 
 Throughput (`python scripts/bench_envs.py --batch 1024 4096 16384 --repeats 5`,
 env steps/s; `env` = `ZoneEnv.step` + `labels`, `env+reset` = the same under
-`gcrl_ltl.wrappers.EpisodeWrapper`, which computes a reset every step):
+`gcrl_ltl.rl.wrappers.EpisodeWrapper`, which computes a reset every step):
 
 | batch | bare physics | env | env+reset | env / bare | env+reset / bare |
 |---|---|---|---|---|---|
@@ -710,7 +710,7 @@ SPEC = EnvSpec(
     ),
     position=_position,
     layout=_layout,
-    draw="gcrl_ltl.plotting:draw_zones",
+    draw="gcrl_ltl.rendering.plotting:draw_zones",
     skills=ZONE_SKILLS,
 )
 """ZoneEnv for the rest of the project (`envs_mjx.spec`)."""

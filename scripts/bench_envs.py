@@ -8,7 +8,7 @@ random action per instance:
   alone);
 * `env`: the env's `step` (ZoneEnv: physics + wall clamp + sensors + lidar;
   Ant16Rooms: physics + health and NaN checks + observation) and `labels`;
-* `env+reset`: the same inside `gcrl_ltl.wrappers.EpisodeWrapper`, which
+* `env+reset`: the same inside `gcrl_ltl.rl.wrappers.EpisodeWrapper`, which
   computes a fresh reset (layout, observation) every step and selects it on
   `done` (with `--episode-length` steps per episode);
 * with `--sort-shuffle` (ZoneEnv), also `env+reset (sort)`: the reset shuffling the
@@ -43,7 +43,7 @@ from mujoco import mjx
 
 from envs_mjx.ant16rooms import Ant16Rooms, inside_boxes
 from envs_mjx.zones import ZoneEnv
-from gcrl_ltl.wrappers import EpisodeWrapper
+from gcrl_ltl.rl.wrappers import EpisodeWrapper
 
 REPEATS = 3
 """Default timed rounds (`--repeats`); each round times every loop once

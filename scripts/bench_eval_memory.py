@@ -67,7 +67,7 @@ def main() -> None:
     ap.add_argument("--every", type=int, default=1, help="print every k-th batch")
     args = ap.parse_args()
 
-    from gcrl_ltl.agent import LTLAgent
+    from gcrl_ltl.acting.agent import LTLAgent
 
     agent = LTLAgent.load(args.agent)
     for n in args.episodes:

@@ -13,7 +13,7 @@ letter instances on the torus; ZoneEnv: a lower bound from the distances between
 zone edges and the robot's top speed and acceleration), steps / optimum, and the
 share of steps saved against a random accepting path on the episodes both
 completed. All variants of a family run on the same layouts and tasks. See
-``gcrl_ltl.plan_bench`` for the families and variants.
+``gcrl_ltl.evaluation.plan_bench`` for the families and variants.
 """
 
 from __future__ import annotations
@@ -23,8 +23,8 @@ import time
 
 import jax
 
-from gcrl_ltl.agent import LTLAgent
-from gcrl_ltl.plan_bench import FAMILIES, HEADER, VARIANTS, format_rows, run_family
+from gcrl_ltl.acting.agent import LTLAgent
+from gcrl_ltl.evaluation.plan_bench import FAMILIES, HEADER, VARIANTS, format_rows, run_family
 
 DEFAULT_EPISODES = {"letters": 300, "zones": 60}
 DEFAULT_VARIANTS = ("planned", "replan", "uniform", "random")

@@ -18,7 +18,7 @@ import sys
 import time
 
 import envs_mjx
-from gcrl_ltl.tasks import sample_tasks
+from gcrl_ltl.evaluation.tasks import sample_tasks
 from planner.automata import sequences
 from planner.planning import monitor_for, planner_for
 

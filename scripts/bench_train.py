@@ -41,9 +41,9 @@ import jax
 import jax.numpy as jnp
 from brax.envs.base import Env as BraxEnv
 
-from gcrl_ltl import config as C
-from gcrl_ltl.ppo import make_trainer
-from gcrl_ltl.train import build_env
+from gcrl_ltl.rl.ppo import make_trainer
+from gcrl_ltl.training import config as C
+from gcrl_ltl.training.train import build_env
 
 DEFAULT_PRESETS = ("zones_cpu", "letters")
 

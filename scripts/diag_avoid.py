@@ -23,10 +23,10 @@ from collections import Counter
 import jax.numpy as jnp
 import numpy as np
 
-from gcrl_ltl.agent import _monitor
-from gcrl_ltl.suites import FAMILIES, family_success
-from gcrl_ltl.tables import load_on
-from gcrl_ltl.tasks import sample_tasks
+from gcrl_ltl.acting.agent import _monitor
+from gcrl_ltl.evaluation.suites import FAMILIES, family_success
+from gcrl_ltl.evaluation.tables import load_on
+from gcrl_ltl.evaluation.tasks import sample_tasks
 
 
 def first_violation(monitor, trace: np.ndarray) -> int:
@@ -101,7 +101,7 @@ def replay(agent, formulas, res, show, timeout: int, sigma: float, seed: int) ->
     stream), printing every decision of the episodes ``show``."""
     import jax
 
-    from gcrl_ltl import execution
+    from gcrl_ltl.acting import execution
 
     log = []
     original = execution.reach_avoid

@@ -31,15 +31,15 @@ import time
 import jax
 import numpy as np
 
-from gcrl_ltl.agent import LTLAgent
-from gcrl_ltl.suites import family_success
-from gcrl_ltl.tasks import FAMILIES, pattern_sampler, sample_tasks
+from gcrl_ltl.acting.agent import LTLAgent
+from gcrl_ltl.evaluation.suites import family_success
+from gcrl_ltl.evaluation.tasks import FAMILIES, pattern_sampler, sample_tasks
 
 IMPLICATION = "(({p} | {q} | {r}) -> F({s} & F({t} & F {u}))) U ({v} & F {w})"
 EXECUTIONS = ("plan", "before", "tracked")
 BEFORE = {"hold_approach": False}
 """``AgentEnv`` settings of the ``before`` execution: no braking on the way into a hold
-region (:func:`gcrl_ltl.holding.approach_brakes`)."""
+region (:func:`gcrl_ltl.acting.holding.approach_brakes`)."""
 
 
 def variant(agent: LTLAgent, first_step: str | None = None, sigma: float | None = None,

@@ -14,8 +14,8 @@ import argparse
 import jax
 import numpy as np
 
-from gcrl_ltl.agent import LTLAgent
-from gcrl_ltl.tasks import sample_tasks
+from gcrl_ltl.acting.agent import LTLAgent
+from gcrl_ltl.evaluation.tasks import sample_tasks
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -45,9 +45,9 @@ import envs_mjx  # noqa: F401  (first: keeps MJX's Warp probe off stdout)
 import jax
 import jax.numpy as jnp
 
-from gcrl_ltl import config as C
-from gcrl_ltl.ppo import SGDCarry, make_trainer
-from gcrl_ltl.train import build_env
+from gcrl_ltl.rl.ppo import SGDCarry, make_trainer
+from gcrl_ltl.training import config as C
+from gcrl_ltl.training.train import build_env
 
 sys.path.insert(0, __file__.rsplit("/", 1)[0])
 from bench_train import env_loop  # noqa: E402

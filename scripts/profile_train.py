@@ -4,7 +4,7 @@
     python scripts/profile_train.py --preset zones_cpu --repeats 3
     python scripts/profile_train.py --preset letters ppo.epochs=2
 
-Phases (``gcrl_ltl.ppo.Phases``; ``update`` is their composition in one jit):
+Phases (``gcrl_ltl.rl.ppo.Phases``; ``update`` is their composition in one jit):
 
 * ``rollout``: ``rollout_len`` steps of the vmapped training env with the policy
   (with ``ppo.q_all_actions`` this includes branching every state with every action);
@@ -33,9 +33,9 @@ from typing import Any
 
 import jax
 
-from gcrl_ltl import config as C
-from gcrl_ltl.ppo import SGDCarry, make_trainer, q_targets_all_actions
-from gcrl_ltl.train import build_env
+from gcrl_ltl.rl.ppo import SGDCarry, make_trainer, q_targets_all_actions
+from gcrl_ltl.training import config as C
+from gcrl_ltl.training.train import build_env
 
 DEFAULT_PRESETS = ("zones_cpu", "letters")
 
@@ -95,13 +95,13 @@ def profile_ppo(cfg: C.TrainConfig, repeats: int) -> list[tuple[str, float]]:
 
 def profile_goal_value(cfg: C.TrainConfig, repeats: int) -> list[tuple[str, float]]:
     """``[(phase, seconds)]`` of one 𝒱 regression round (fresh networks: same shapes)."""
-    from gcrl_ltl.goal_value_train import (
+    from gcrl_ltl.goal_values.goal_value_train import (
         collect_goal_value_data,
         make_goal_value_trainer,
         rule_act_fn,
     )
-    from gcrl_ltl.networks import act
-    from gcrl_ltl.values import value_all_goals
+    from gcrl_ltl.goal_values.values import value_all_goals
+    from gcrl_ltl.rl.networks import act
 
     env = build_env(cfg.env, on_reach="resample")
     trainer = make_trainer(build_env(cfg.env), cfg.ppo, discrete=cfg.env.discrete)

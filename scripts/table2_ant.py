@@ -30,10 +30,10 @@ from pathlib import Path
 
 import jax
 
-from gcrl_ltl.agent import LTLAgent
-from gcrl_ltl.suites import family_success, suites
-from gcrl_ltl.tables import mean_sd
-from gcrl_ltl.tasks import FAMILIES, sample_tasks
+from gcrl_ltl.acting.agent import LTLAgent
+from gcrl_ltl.evaluation.suites import family_success, suites
+from gcrl_ltl.evaluation.tables import mean_sd
+from gcrl_ltl.evaluation.tasks import FAMILIES, sample_tasks
 
 PAPER = {  # Table 2: Ours, Ablation (means over 3 seeds)
     "ant16_phi1": (0.967, 0.722), "ant16_phi2": (0.925, 0.713), "ant16_phi3": (0.935, 0.667),

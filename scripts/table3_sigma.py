@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 
 import envs_mjx
-from gcrl_ltl.suites import run_table, suites
+from gcrl_ltl.evaluation.suites import run_table, suites
 
 SIGMAS = (0.80, 0.85, 0.87, 0.90, 0.92, 0.95, 0.97)  # the paper's, and 0.97
 

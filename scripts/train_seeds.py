@@ -16,10 +16,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from gcrl_ltl import config as C
-from gcrl_ltl.agent_cli import integer
-from gcrl_ltl.train import train_goal_conditioned
-from gcrl_ltl.validation import ConfigError
+from gcrl_ltl.commands.agent_cli import integer
+from gcrl_ltl.training import config as C
+from gcrl_ltl.training.train import train_goal_conditioned
+from gcrl_ltl.training.validation import ConfigError
 
 
 def seed_overrides(env_name: str, preset: str | None, overrides: list[str],

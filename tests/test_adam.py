@@ -3,7 +3,7 @@
 import jax.numpy as jnp
 import numpy as np
 
-from gcrl_ltl import adam
+from gcrl_ltl.rl import adam
 
 
 def test_adam_constant_gradient_closed_form():

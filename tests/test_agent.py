@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from gcrl_ltl.agent import LTLAgent
+from gcrl_ltl.acting.agent import LTLAgent
 from planner.formulas import LTLSyntaxError
 from planner.planning.search import NoExecutablePlanError, UnknownPropositionError
 

@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from gcrl_ltl.agent import LTLAgent
+from gcrl_ltl.acting.agent import LTLAgent
 
 # zone i has colour ("j", "r", "w", "y")[i // 2]
 ZONES = [[-1.5, 1.5], [1.6, -1.4], [1.5, 1.5], [-1.4, -1.6],

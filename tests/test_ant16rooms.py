@@ -198,7 +198,7 @@ def test_idle_unhealthy_and_nan(physics):
 
 
 def test_plot_ant16rooms(tmp_path):
-    from gcrl_ltl.plotting import plot_ant16rooms
+    from gcrl_ltl.rendering.plotting import plot_ant16rooms
 
     xy = np.stack([np.linspace(0, 18, 50), np.zeros(50)], 1)
     path = plot_ant16rooms(A.maze_layout(), xy, tmp_path / "maze.png", "F room_0_2")

@@ -6,14 +6,14 @@ import jax
 import numpy as np
 import pytest
 
-from gcrl_ltl.plan_bench import (
+from gcrl_ltl.evaluation.plan_bench import (
     FAMILIES,
     _letters_danger_roles,
     _zones_danger_roles,
     format_rows,
     run_family,
 )
-from gcrl_ltl.plan_oracle import (
+from gcrl_ltl.evaluation.plan_oracle import (
     TAU,
     TOP_SPEED,
     ZONE_DT,
@@ -148,7 +148,7 @@ def test_danger_roles_put_the_danger_on_the_short_route():
 
 @pytest.mark.parametrize("env", ["letters"])
 def test_run_family_rows(env):
-    from gcrl_ltl.agent import LTLAgent
+    from gcrl_ltl.acting.agent import LTLAgent
 
     agent = LTLAgent.load(env)
     fam = {f.name: f for f in FAMILIES[env]}["or"]
@@ -164,7 +164,7 @@ def test_run_family_rows(env):
 def test_replanning_after_each_subgoal_plans_the_rest_from_where_the_agent_is():
     import jax.numpy as jnp
 
-    from gcrl_ltl.agent import LTLAgent
+    from gcrl_ltl.acting.agent import LTLAgent
 
     agent = LTLAgent.load("letters")
     env = agent.env

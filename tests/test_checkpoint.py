@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from toy_envs import ChainGoalEnv
 
-from gcrl_ltl import checkpoint as ck
-from gcrl_ltl.adam import adam_init
-from gcrl_ltl.ppo import PPOConfig, make_trainer
+from gcrl_ltl.rl.adam import adam_init
+from gcrl_ltl.rl.ppo import PPOConfig, make_trainer
+from gcrl_ltl.training import checkpoint as ck
 
 
 def _params():

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from gcrl_ltl import cli
+from gcrl_ltl.commands import cli
 
 
 def run(capsys, *argv):
@@ -62,7 +62,7 @@ def test_subcommands_are_loaded_lazily(monkeypatch, capsys):
 def test_console_entry_point_never_imports_jax():
     code = (
         "import sys\n"
-        "from gcrl_ltl.cli import main\n"
+        "from gcrl_ltl.commands.cli import main\n"
         "assert main(['translate', 'GF(y & XF w) & G!r']) == 0\n"
         "assert main(['plan', 'F(a & F b)', '--exclusive']) == 0\n"
         "assert main(['plan', 'F x', '--props', 'a']) == 2\n"
@@ -78,7 +78,7 @@ def test_console_entry_point_never_imports_jax():
 
 def test_module_runs_as_a_script():
     def cli_run(*argv):
-        return subprocess.run([sys.executable, "-m", "gcrl_ltl.cli", *argv],
+        return subprocess.run([sys.executable, "-m", "gcrl_ltl.commands.cli", *argv],
                               capture_output=True, text=True, timeout=120)
 
     done = cli_run("plan", "F a & F b", "--exclusive")
@@ -109,8 +109,8 @@ def _leaves(node, prefix=""):
 
 @pytest.mark.parametrize("preset", ["letters", "zones_cpu", "ant16rooms_cpu"])
 def test_config_lists_every_key_set_accepts_with_its_doc(preset, capsys):
-    from gcrl_ltl import config as C
-    from gcrl_ltl.config_cli import format_value
+    from gcrl_ltl.commands.config_cli import format_value
+    from gcrl_ltl.training import config as C
 
     rc, out, err = run(capsys, "config", preset)
     assert rc == 0 and err == ""
@@ -180,7 +180,7 @@ def _result(plan, success, steps, verdicts, visits, horizon=75):
 
 
 def test_run_output_is_worded_for_the_kind_of_task():
-    from gcrl_ltl.run_report import report, task_kind
+    from gcrl_ltl.commands.run_report import report, task_kind
 
     finite = report(_result(_plan(), [True, False], [7, -1], [1, -1], [70, 0]), seed=3)
     assert finite[0] == "episode 0: success after 7 steps"

@@ -1,6 +1,6 @@
 """Fuzz of the CLI's options: random values (ints negative and huge, nan/inf, empty,
 unicode, formulas with typos, unknown ``--set`` keys, bad paths) for ``translate``,
-``plan``, ``run``, ``eval`` and ``train`` through ``gcrl_ltl.cli.main``.
+``plan``, ``run``, ``eval`` and ``train`` through ``gcrl_ltl.commands.cli.main``.
 
 Every case must end with status 0, or with 1 or 2 and exactly one line on stderr,
 never a traceback. Work that a valid command would start is cut short where it is
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import pytest
 
-from gcrl_ltl import cli
+from gcrl_ltl.commands import cli
 
 CHECKPOINTS = Path(__file__).resolve().parents[1] / "checkpoints"
 LETTERS = "abcdefghijkl"
@@ -171,7 +171,7 @@ def _raise(*args, **kwargs):
 
 @pytest.fixture(scope="module")
 def agents():
-    from gcrl_ltl.agent import LTLAgent
+    from gcrl_ltl.acting.agent import LTLAgent
 
     return {"letters": LTLAgent.load("letters")}
 
@@ -179,11 +179,11 @@ def agents():
 @pytest.fixture
 def sandbox(tmp_path, monkeypatch, agents):
     """A working directory to write into, damaged files, and the heavy steps cut short."""
-    import gcrl_ltl.agent_cli as agent_cli
-    import gcrl_ltl.primitives
-    import gcrl_ltl.suites
-    import gcrl_ltl.train
-    from gcrl_ltl.agent import LTLAgent
+    import gcrl_ltl.commands.agent_cli as agent_cli
+    import gcrl_ltl.evaluation.suites
+    import gcrl_ltl.training.primitives
+    import gcrl_ltl.training.train
+    from gcrl_ltl.acting.agent import LTLAgent
 
     (tmp_path / "a-file").write_text("not a directory")
     data = (CHECKPOINTS / "letters.npz").read_bytes()
@@ -193,8 +193,9 @@ def sandbox(tmp_path, monkeypatch, agents):
     monkeypatch.chdir(tmp_path)
     _small_run.original = LTLAgent._run_batch
     monkeypatch.setattr(LTLAgent, "_run_batch", _small_run)
-    for module, name in [(gcrl_ltl.train, "run_ppo"), (gcrl_ltl.train, "run_gcsl"),
-                         (gcrl_ltl.primitives, "main"), (gcrl_ltl.suites, "run_table"),
+    training, suites = gcrl_ltl.training, gcrl_ltl.evaluation.suites
+    for module, name in [(training.train, "run_ppo"), (training.train, "run_gcsl"),
+                         (training.primitives, "main"), (suites, "run_table"),
                          (agent_cli, "_write_video")]:
         monkeypatch.setattr(module, name, _raise)
     load = agent_cli._load_agent
@@ -248,7 +249,7 @@ def _stdin(content: str):
 def fuzz(n: int, seed: int, tmp: Path) -> tuple[list[tuple[list[str], str, str]], Counter]:
     """Run ``n`` random cases: the failures as ``(argv, what, detail)``, and how many
     cases ended how (``(command, outcome)``)."""
-    from gcrl_ltl import config as C
+    from gcrl_ltl.training import config as C
 
     keys = [s.key for s in C.settings(C.get_preset("letters", "letters"))]
     keys += [s.key for s in C.settings(C.get_preset("zones", "zones"))]

@@ -6,7 +6,7 @@ import io
 
 import pytest
 
-from gcrl_ltl import cli
+from gcrl_ltl.commands import cli
 from planner.automata import from_hoa, to_hoa, translate
 from planner.automata.translation import stages
 

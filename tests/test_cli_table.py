@@ -1,5 +1,5 @@
 """Every class of bad input of issue 12, through the real entry point
-(``gcrl_ltl.cli.main``): the exit status (2: usage error, 1: a valid command that
+(``gcrl_ltl.commands.cli.main``): the exit status (2: usage error, 1: a valid command that
 failed) and the one line on stderr — never a traceback."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcrl_ltl import cli
+from gcrl_ltl.commands import cli
 
 CHECKPOINTS = Path(__file__).resolve().parents[1] / "checkpoints"
 DEEP_F = "F " * 500 + "a"
@@ -116,8 +116,8 @@ def _damaged_copies(tmp: Path) -> None:
 def _saved_training_state(out: Path) -> None:
     """A training state saved under the preset's settings (its arrays are never read:
     the settings are compared first)."""
-    from gcrl_ltl import checkpoint as ck
-    from gcrl_ltl import config as C
+    from gcrl_ltl.training import checkpoint as ck
+    from gcrl_ltl.training import config as C
 
     out.mkdir()
     cfg = C.get_preset("letters", "letters")
@@ -136,7 +136,7 @@ def workspace(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def shipped_agent():
-    from gcrl_ltl.agent import LTLAgent
+    from gcrl_ltl.acting.agent import LTLAgent
 
     return LTLAgent.load("letters")
 
@@ -154,7 +154,7 @@ def call(capsys, argv):
                          ids=[" ".join(a)[:60] for a, _, _ in TABLE])
 def test_bad_input_is_one_line_with_its_exit_status(argv, status, line, workspace,
                                                     shipped_agent, capsys, monkeypatch):
-    import gcrl_ltl.agent_cli as agent_cli
+    import gcrl_ltl.commands.agent_cli as agent_cli
 
     load = agent_cli._load_agent
 

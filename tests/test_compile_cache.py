@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from gcrl_ltl import compile_cache
+from gcrl_ltl.training import compile_cache
 
 
 def test_cache_dir_from_the_environment(tmp_path):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gcrl_ltl.tasks import sample_tasks
+from gcrl_ltl.evaluation.tasks import sample_tasks
 from planner.automata.buchi import Edge
 from planner.formulas.semantics import holds
 from planner.planning import conjunctions

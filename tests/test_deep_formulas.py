@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from gcrl_ltl import cli
+from gcrl_ltl.commands import cli
 from planner.automata import translate
 from planner.errors import LTLSyntaxError, UnknownPropositionError
 from planner.formulas import (

@@ -6,7 +6,7 @@ import jax
 import numpy as np
 import pytest
 
-from gcrl_ltl.agent import LTLAgent, RunResult, episode_keys
+from gcrl_ltl.acting.agent import LTLAgent, RunResult, episode_keys
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +61,7 @@ def test_reset_is_compiled_once_per_batch_shape(agent):
 
 
 def test_padded_tracking_tables_change_no_episode(agent, monkeypatch):
-    from gcrl_ltl import execution
+    from gcrl_ltl.acting import execution
 
     formulas = ["F(a & F(b & F(c & F d)))", "!a U (b & (!c U d))", "F a & G !b"] * 3
     padded = agent.run_tasks(formulas, seed=4, timeout=30)

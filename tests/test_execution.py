@@ -5,8 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from gcrl_ltl import execution, plan_arrays
-from gcrl_ltl.reach_avoid import reach_avoid
+from gcrl_ltl.acting import execution, plan_arrays
+from gcrl_ltl.acting.reach_avoid import reach_avoid
 from planner.errors import NoExecutablePlanError
 from planner.planning.search import Planner, cost_to_go
 from planner.planning.tracking import tracker
@@ -120,7 +120,7 @@ def test_holding_inside_the_stay_region():
 
 @pytest.fixture(scope="module")
 def letters_agent():
-    from gcrl_ltl.agent import LTLAgent
+    from gcrl_ltl.acting.agent import LTLAgent
 
     return LTLAgent.load("letters")
 
@@ -142,7 +142,7 @@ def test_one_rule_for_the_initial_state(letters_agent):
 
 def test_tracking_recovers_where_following_the_plan_fails(letters_agent):
     rng = np.random.default_rng(0)
-    from gcrl_ltl.tasks import pattern_sampler
+    from gcrl_ltl.evaluation.tasks import pattern_sampler
 
     pattern = "(({p} | {q} | {r}) -> F({s} & F({t} & F {u}))) U ({v} & F {w})"
     tasks = [pattern_sampler(rng, letters_agent.props, pattern) for _ in range(64)]

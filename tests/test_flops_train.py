@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 import pytest
 
-from gcrl_ltl import nn
+from gcrl_ltl.rl import nn
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 from flops_train import mlp_flops  # noqa: E402

@@ -6,9 +6,12 @@ import numpy as np
 import pytest
 from scipy.sparse.csgraph import floyd_warshall as scipy_floyd_warshall
 
-from gcrl_ltl import nn
-from gcrl_ltl.gcsl import Batch, GCSLConfig, gcsl_loss, make_gcsl_trainer
-from gcrl_ltl.gcsl_data import (
+from gcrl_ltl.goal_values.values import goal_value_table, policy_log_probs_all_goals, q_all_goals
+from gcrl_ltl.rl import nn
+from gcrl_ltl.rl.networks import init_params, make_networks
+from gcrl_ltl.rl.ppo import PPOConfig
+from gcrl_ltl.training.gcsl import Batch, GCSLConfig, gcsl_loss, make_gcsl_trainer
+from gcrl_ltl.training.gcsl_data import (
     UNCENSORED,
     Steps,
     buffer_init,
@@ -18,10 +21,7 @@ from gcrl_ltl.gcsl_data import (
     sample_indices,
     sample_rows,
 )
-from gcrl_ltl.goal_graph import floyd_warshall, graph_step, plan_episode
-from gcrl_ltl.networks import init_params, make_networks
-from gcrl_ltl.ppo import PPOConfig
-from gcrl_ltl.values import goal_value_table, policy_log_probs_all_goals, q_all_goals
+from gcrl_ltl.training.goal_graph import floyd_warshall, graph_step, plan_episode
 
 A, B, C = 0, 1, 2
 
@@ -226,7 +226,7 @@ HIDDEN = (64, 64)
 def letters_run():
     """GCSL with the goal graph on a 5x5 LetterWorld with 4 letters, 10-step episodes."""
     import envs_mjx
-    from gcrl_ltl.goals import GoalEnv
+    from gcrl_ltl.goal_values.goals import GoalEnv
 
     base = envs_mjx.make("letters", grid_size=5, num_letters=4, copies=1, agent_centric=True,
                          pool_size=256)

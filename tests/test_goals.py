@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from envs_mjx.letters import LetterWorld
-from gcrl_ltl.goals import GoalEnv
-from gcrl_ltl.wrappers import FINAL_OBS, GOAL, LABELS, RNG, STEPS, TRUNCATION, EpisodeWrapper
+from gcrl_ltl.goal_values.goals import GoalEnv
+from gcrl_ltl.rl.wrappers import FINAL_OBS, GOAL, LABELS, RNG, STEPS, TRUNCATION, EpisodeWrapper
 
 UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
 # 'a' two cells right of the start (0, 0); 'b' far away.

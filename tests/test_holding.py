@@ -1,11 +1,11 @@
-"""Holding inside a stay region with primitive skills (gcrl_ltl.holding.hold_action)."""
+"""Holding inside a stay region with primitive skills (gcrl_ltl.acting.holding.hold_action)."""
 
 from __future__ import annotations
 
 import jax.numpy as jnp
 import numpy as np
 
-from gcrl_ltl import holding
+from gcrl_ltl.acting import holding
 
 # four world-frame primitives: +y, -y, +x, -x (their env actions are tagged by value)
 AXES = jnp.array([[0.0, 1.0], [0.0, -1.0], [1.0, 0.0], [-1.0, 0.0]])

@@ -59,7 +59,7 @@ def test_unknown_split_is_one_clear_error():
 
 
 def test_the_agent_evaluates_on_test_layouts_unless_told_otherwise():
-    from gcrl_ltl import agent_envs
+    from gcrl_ltl.acting import agent_envs
 
     _, setup = agent_envs.load("letters")
     assert setup.env.config.layout_split == "test"

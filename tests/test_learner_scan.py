@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 from toy_envs import ChainGoalEnv, PointTargetEnv
 
-from gcrl_ltl import adam
-from gcrl_ltl.gae import compute_gae
-from gcrl_ltl.losses import q_targets
-from gcrl_ltl.networks import act, critic
-from gcrl_ltl.ppo import (
+from gcrl_ltl.rl import adam
+from gcrl_ltl.rl.gae import compute_gae
+from gcrl_ltl.rl.losses import q_targets
+from gcrl_ltl.rl.networks import act, critic
+from gcrl_ltl.rl.ppo import (
     Batch,
     PPOConfig,
     SGDCarry,
@@ -31,7 +31,7 @@ from gcrl_ltl.ppo import (
     ppo_loss,
     q_targets_all_actions,
 )
-from gcrl_ltl.rollout import RolloutCarry, rollout
+from gcrl_ltl.rl.rollout import RolloutCarry, rollout
 
 
 def reference_update(env, cfg: PPOConfig, nets):

@@ -158,7 +158,7 @@ def test_importing_envs_mjx_does_not_import_mujoco():
 
 
 def test_plot_letters_writes_png(env, tmp_path):
-    from gcrl_ltl.plotting import plot_letters
+    from gcrl_ltl.rendering.plotting import plot_letters
 
     lm = env.parse_layout(LAYOUT)
     traj = np.array([(0, 1), (0, 0), (0, 6), (6, 6)])  # two wrap-around moves

@@ -5,8 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from gcrl_ltl import distributions as D
-from gcrl_ltl import nn
+from gcrl_ltl.rl import distributions as D
+from gcrl_ltl.rl import nn
 
 
 def test_mlp_shapes_and_orthogonal_init():

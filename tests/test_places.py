@@ -116,7 +116,7 @@ def test_one_place_per_proposition_is_the_pairwise_search(formula):
 
 
 def test_letters_places_are_the_nearest_instances_on_the_torus():
-    from gcrl_ltl.goal_value_inputs import letters_centre_on, letters_places
+    from gcrl_ltl.goal_values.goal_value_inputs import letters_centre_on, letters_places
 
     lm = -np.ones((7, 7), int)
     lm[3, 5], lm[0, 0] = 0, 0          # a: 2 moves right of the agent (centre), and far
@@ -144,7 +144,7 @@ def test_the_letters_agent_plans_from_the_instances_it_will_reach():
     import jax
     import jax.numpy as jnp
 
-    from gcrl_ltl.agent import LTLAgent
+    from gcrl_ltl.acting.agent import LTLAgent
 
     agent = LTLAgent.load("letters")
     pairwise = LTLAgent(agent.setup, agent.params, agent.goal_vectors, agent.activation,

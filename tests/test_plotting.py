@@ -10,7 +10,7 @@ from matplotlib.figure import Figure
 from matplotlib.text import Annotation
 from PIL import Image
 
-from gcrl_ltl import plotting
+from gcrl_ltl.rendering import plotting
 
 LETTERS = {"letter_map": np.where(np.eye(7, dtype=bool), 0, -1)}
 

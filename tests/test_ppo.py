@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 from toy_envs import ChainGoalEnv, PointTargetEnv
 
-from gcrl_ltl import losses
-from gcrl_ltl.gae import compute_gae
-from gcrl_ltl.networks import critic, init_params
-from gcrl_ltl.ppo import PPOConfig, make_trainer, q_targets_all_actions
-from gcrl_ltl.values import q_all_goals
+from gcrl_ltl.goal_values.values import q_all_goals
+from gcrl_ltl.rl import losses
+from gcrl_ltl.rl.gae import compute_gae
+from gcrl_ltl.rl.networks import critic, init_params
+from gcrl_ltl.rl.ppo import PPOConfig, make_trainer, q_targets_all_actions
 
 
 def gae_loop(r, v, v_next, term, trunc, gamma, lam):
@@ -163,7 +163,7 @@ def test_q_head_on_every_action_learns_both_directions():
 _TWO_DEVICES = """
 import jax, numpy as np
 from toy_envs import ChainGoalEnv
-from gcrl_ltl.ppo import PPOConfig, make_trainer
+from gcrl_ltl.rl.ppo import PPOConfig, make_trainer
 assert jax.device_count() == 2
 env = ChainGoalEnv(n=6, episode_length=12)
 out = {}

@@ -13,10 +13,10 @@ import pytest
 import envs_mjx
 from envs_mjx import ant16rooms as ant
 from envs_mjx.zones import FAR, ZONE_SKILLS, ZoneEnv, zone_skill_reward
-from gcrl_ltl import checkpoint as ck
-from gcrl_ltl import nn
-from gcrl_ltl import primitives as P
-from gcrl_ltl.wrappers import STEPS
+from gcrl_ltl.rl import nn
+from gcrl_ltl.rl.wrappers import STEPS
+from gcrl_ltl.training import checkpoint as ck
+from gcrl_ltl.training import primitives as P
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from gcrl_ltl import checkpoint as ck
+from gcrl_ltl.training import checkpoint as ck
 
 ROOT = Path(__file__).resolve().parents[1]
 SIDECARS = sorted((ROOT / "checkpoints").glob("*.json"))
@@ -57,7 +57,7 @@ def test_sidecar_is_the_metadata_inside_the_npz(sidecar):
 
 
 def test_a_training_run_records_provenance(tmp_path):
-    from gcrl_ltl.train import train_goal_conditioned
+    from gcrl_ltl.training.train import train_goal_conditioned
 
     overrides = ["ppo.num_envs=8", "ppo.rollout_len=8", "ppo.total_steps=64",
                  "ppo.minibatches=2", "ppo.epochs=1", "ppo.policy_hidden=16",
@@ -75,7 +75,7 @@ def test_a_training_run_records_provenance(tmp_path):
 
 
 def test_a_copy_without_git_reports_the_launchers_revision(monkeypatch, tmp_path):
-    from gcrl_ltl import train
+    from gcrl_ltl.training import train
 
     monkeypatch.setenv("GCRL_LTL_GIT_COMMIT", "a" * 40)
     monkeypatch.setenv("GCRL_LTL_SOURCE_STATE", "clean")

@@ -4,8 +4,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from gcrl_ltl import plan_arrays
-from gcrl_ltl.reach_avoid import reach_avoid
+from gcrl_ltl.acting import plan_arrays
+from gcrl_ltl.acting.reach_avoid import reach_avoid
 from planner.planning.search import Plan, PlanStep
 
 # 3 propositions (a, b, c), 4 actions.
@@ -142,7 +142,7 @@ def test_tried_actions_come_last_but_never_before_blocked_ones():
 
 
 def test_tried_here_counts_the_actions_taken_at_the_current_position():
-    from gcrl_ltl.execution import tried_here
+    from gcrl_ltl.acting.execution import tried_here
 
     seen_xy = jnp.asarray([[[1, 2], [1, 3], [1, 2], [1, 2], [0, 0]]], jnp.float32)
     seen_action = jnp.asarray([[3, 2, 3, 0, -1]], jnp.int32)
@@ -161,7 +161,7 @@ WALLED_TASK = "(!f U c) & (!l U (i & (!b U h)))"
 
 @pytest.fixture(scope="module")
 def letters_agent():
-    from gcrl_ltl.agent import LTLAgent
+    from gcrl_ltl.acting.agent import LTLAgent
 
     return LTLAgent.load("letters")
 
@@ -171,7 +171,7 @@ def test_a_target_beside_a_danger_is_reached_with_relative_blocking(letters_agen
                                                                      monkeypatch):
     import jax
 
-    from gcrl_ltl import execution
+    from gcrl_ltl.acting import execution
 
     monkeypatch.setattr(execution, "TARGET_LEAD", lead)
     letters_agent._segments.clear()

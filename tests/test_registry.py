@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import envs_mjx
-from gcrl_ltl import config as C
-from gcrl_ltl.suites import suite_families
-from gcrl_ltl.tasks import FAMILIES, sample_tasks
+from gcrl_ltl.evaluation.suites import suite_families
+from gcrl_ltl.evaluation.tasks import FAMILIES, sample_tasks
+from gcrl_ltl.training import config as C
 from planner.planning.conjunctions import planner_for
 
 NAMES = envs_mjx.names()

@@ -1,4 +1,4 @@
-"""The evaluation protocol of the table scripts (gcrl_ltl.tables)."""
+"""The evaluation protocol of the table scripts (gcrl_ltl.evaluation.tables)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import re
 
 import pytest
 
-from gcrl_ltl import tables
+from gcrl_ltl.evaluation import tables
 
 
 def test_mean_sd_uses_the_sample_sd_and_prints_the_mean_alone_for_one_seed():

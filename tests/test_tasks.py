@@ -4,7 +4,7 @@ import functools
 
 import pytest
 
-from gcrl_ltl.tasks import FAMILIES, sample_tasks
+from gcrl_ltl.evaluation.tasks import FAMILIES, sample_tasks
 
 ltl = pytest.importorskip("planner.ltl")
 

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from toy_envs import ChainGoalEnv
 
-from gcrl_ltl import checkpoint as ck
-from gcrl_ltl import config as C
-from gcrl_ltl.train import run_ppo, train_goal_conditioned
+from gcrl_ltl.training import checkpoint as ck
+from gcrl_ltl.training import config as C
+from gcrl_ltl.training.train import run_ppo, train_goal_conditioned
 
 
 def test_preset_and_overrides():
@@ -80,14 +80,14 @@ def test_pipeline_end_to_end_on_letters(tmp_path):
     assert ckpt.goal_vectors.shape == (12, 49)
     assert (tmp_path / "letters.train.npz").exists()
     # the agent loads 𝒱 with the input and head it was trained with (the preset's)
-    from gcrl_ltl.values import GoalValueSpec
+    from gcrl_ltl.goal_values.values import GoalValueSpec
     assert GoalValueSpec.from_dict(meta["goal_value_input"]) == C.get_preset(
         "letters").goal_value.spec
     assert meta["goal_value_input"]["input"] == "letters_centred"
 
 
 def test_a_diverging_run_stops_at_the_first_nan_and_keeps_the_last_good_state(tmp_path):
-    from gcrl_ltl.train import TrainingDivergedError
+    from gcrl_ltl.training.train import TrainingDivergedError
 
     env = ChainGoalEnv()
     bad = C.replace(_small_cfg(), **{"ppo.lr": float("inf")})
@@ -122,7 +122,7 @@ def test_resume_may_extend_the_run_but_names_fields_that_change_the_result(tmp_p
     ("env.name=zones", "chosen by the ENV argument"),
 ])
 def test_bad_settings_are_refused_before_training(tmp_path, override, message):
-    from gcrl_ltl.validation import ConfigError
+    from gcrl_ltl.training.validation import ConfigError
 
     with pytest.raises(ConfigError, match=message):
         train_goal_conditioned("letters", overrides=[override], out_dir=tmp_path,
@@ -158,7 +158,7 @@ def test_gcsl_pipeline_end_to_end_on_letters(tmp_path):
     meta = ckpt.metadata
     assert meta["training"]["algorithm"] == "gcsl" and meta["training"]["env_steps"] == 512
     assert meta["versions"]["git_commit"] == "unknown" or len(meta["versions"]["git_commit"]) == 40
-    from gcrl_ltl.agent import LTLAgent
+    from gcrl_ltl.acting.agent import LTLAgent
 
     result = LTLAgent.load(str(path)).run("F a", episodes=4, seed=0)
     assert result.success.shape == (4,)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
-from gcrl_ltl import checkpoint as ck
+from gcrl_ltl.training import checkpoint as ck
 
 _SPEC = importlib.util.spec_from_file_location(
     "train_seeds", Path(__file__).resolve().parents[1] / "scripts" / "train_seeds.py")

@@ -12,7 +12,7 @@ from collections import deque
 import numpy as np
 import pytest
 
-from gcrl_ltl.tasks import eventually_sampler
+from gcrl_ltl.evaluation.tasks import eventually_sampler
 from planner.automata import sequences
 from planner.automata.sequences import MAX_TERMS, sequence_automaton
 from planner.automata.translation import translate

@@ -5,15 +5,14 @@ import jax.numpy as jnp
 import numpy as np
 from toy_envs import ChainGoalEnv
 
-from gcrl_ltl import nn
-from gcrl_ltl.goal_value_train import (
+from gcrl_ltl.goal_values.goal_value_train import (
     GoalValueConfig,
     collect_goal_value_data,
     goal_value_loss,
     make_goal_value_trainer,
     sample_goal_value_indices,
 )
-from gcrl_ltl.values import (
+from gcrl_ltl.goal_values.values import (
     goal_value,
     goal_value_pairs,
     goal_value_table,
@@ -21,6 +20,7 @@ from gcrl_ltl.values import (
     q_all_goals,
     value_all_goals,
 )
+from gcrl_ltl.rl import nn
 
 ENV = ChainGoalEnv(n=6, episode_length=20, on_reach="resample")
 
@@ -155,7 +155,7 @@ def test_goal_value_loss_ignores_same_goal_and_invalid():
 
 
 def test_letters_view_is_rolled_onto_the_nearest_instance():
-    from gcrl_ltl.goal_value_inputs import letters_centre_on
+    from gcrl_ltl.goal_values.goal_value_inputs import letters_centre_on
 
     lm = -np.ones((7, 7), int)
     lm[3, 5], lm[0, 0] = 0, 0          # a: 2 moves right of the agent (centre), and far
@@ -178,7 +178,7 @@ def test_letters_view_is_rolled_onto_the_nearest_instance():
 
 def test_zone_centres_are_decoded_from_the_lidar():
     import envs_mjx
-    from gcrl_ltl.goal_value_inputs import zones_decode
+    from gcrl_ltl.goal_values.goal_value_inputs import zones_decode
 
     env = envs_mjx.make("zones")
     state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(3), 256))
@@ -193,7 +193,7 @@ def test_zone_centres_are_decoded_from_the_lidar():
 
 
 def test_legs_and_their_samples():
-    from gcrl_ltl.goal_value_train import find_legs, leg_samples
+    from gcrl_ltl.goal_values.goal_value_train import find_legs, leg_samples
 
     reward = np.zeros((10, 2))
     reward[[2, 5, 8], 0] = 1           # env 0: legs [0..2], [3..5], [6..8]
@@ -223,7 +223,7 @@ def test_leg_targets_of_each_kind():
     """Two pair samples (1 -> 2 and 0 -> 3) and one "from here" sample (-1 -> 2), P = 4."""
     import pytest
 
-    from gcrl_ltl.goal_value_train import LegSamples, leg_targets
+    from gcrl_ltl.goal_values.goal_value_train import LegSamples, leg_targets
 
     ls = LegSamples(t=np.array([0, 1, 2]), n=np.zeros(3, int), g_from=np.array([1, 0, -1]),
                     g_to=np.array([2, 3, 2]), ret=np.array([0.5, 0.6, 0.7]),
@@ -254,8 +254,8 @@ def test_bootstrap_target_is_refused_without_from_here_or_for_concat():
 
 
 def test_every_input_kind_agrees_across_query_pairs_and_table():
-    from gcrl_ltl.goal_value_inputs import ZONES_FEATURES
-    from gcrl_ltl.values import (
+    from gcrl_ltl.goal_values.goal_value_inputs import ZONES_FEATURES
+    from gcrl_ltl.goal_values.values import (
         GoalValueSpec,
         goal_value_query,
         goal_value_to_goals,
@@ -281,7 +281,7 @@ def test_every_input_kind_agrees_across_query_pairs_and_table():
 
 
 def _agent(name):
-    from gcrl_ltl.agent import LTLAgent
+    from gcrl_ltl.acting.agent import LTLAgent
 
     return LTLAgent.load(name)
 

@@ -15,8 +15,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from gcrl_ltl import recording, video
-from gcrl_ltl.cli import main
+from gcrl_ltl.commands.cli import main
+from gcrl_ltl.rendering import recording, video
 from planner.planning.search import Planner
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -186,7 +186,7 @@ class _QState:
 # ------------------------------------------------------------------ LetterWorld end to end
 @pytest.fixture(scope="module")
 def letters_agent():
-    from gcrl_ltl.agent import LTLAgent
+    from gcrl_ltl.acting.agent import LTLAgent
 
     return LTLAgent.load("letters")
 
@@ -216,7 +216,7 @@ def test_run_video_refuses_a_bad_file_before_running(capsys, tmp_path):
 
 
 def test_run_plot_grid_and_gif(letters_agent, monkeypatch, capsys, tmp_path):
-    monkeypatch.setattr("gcrl_ltl.agent_cli._load_agent", lambda name: letters_agent)
+    monkeypatch.setattr("gcrl_ltl.commands.agent_cli._load_agent", lambda name: letters_agent)
     png, gif = tmp_path / "grid.png", tmp_path / "run.gif"
     assert main(["run", "letters", "F(a & F b)", "--episodes", "3", "--timeout", "12",
                  "--plot", str(png), "--video", str(gif)]) == 0
@@ -229,10 +229,10 @@ def test_run_plot_grid_and_gif(letters_agent, monkeypatch, capsys, tmp_path):
 _RENDER_EVERY_ENV = textwrap.dedent("""
     import json, sys
     import numpy as np
-    from gcrl_ltl import video
+    from gcrl_ltl.rendering import video
     gl = video.prefer_headless_gl()
     import envs_mjx
-    from gcrl_ltl.recording import physics_env
+    from gcrl_ltl.rendering.recording import physics_env
     out = {"gl": gl}
     for name in envs_mjx.names():
         env = envs_mjx.make(name)
@@ -285,10 +285,10 @@ def test_run_zones_video_mp4(tmp_path):
     imageio = pytest.importorskip("imageio.v2")
     script = textwrap.dedent(f"""
         import numpy as np
-        from gcrl_ltl import video
+        from gcrl_ltl.rendering import video
         video.prefer_headless_gl()
-        from gcrl_ltl.agent import LTLAgent
-        from gcrl_ltl.recording import record
+        from gcrl_ltl.acting.agent import LTLAgent
+        from gcrl_ltl.rendering.recording import record
         agent = LTLAgent.load("zones")
         rec = record(agent, "F r", episodes=2, seed=3, timeout=30)
         assert rec.qpos.shape == (2, 31, 3)

@@ -231,7 +231,7 @@ def test_no_zones():
 
 
 def test_under_episode_wrapper(env):
-    from gcrl_ltl.wrappers import STEPS, EpisodeWrapper
+    from gcrl_ltl.rl.wrappers import STEPS, EpisodeWrapper
 
     wrapped = EpisodeWrapper(env, episode_length=3)
     state = jax.jit(jax.vmap(wrapped.reset))(jax.random.split(jax.random.PRNGKey(0), 4))

@@ -2,6 +2,6 @@
 
 import sys
 
-from gcrl_ltl.cli import main
+from gcrl_ltl.commands.cli import main
 
 sys.exit(main())

@@ -1,0 +1,201 @@
+"""How the LTL agent acts in an environment, built from its spec and a checkpoint.
+
+An :class:`AgentEnv` bundles the environment the agent steps (the primitive-action
+env when the checkpoint was trained over primitive skills), the settings of the
+env's spec (``envs_mjx.spec(name).agent``: σ, exclusive propositions, how actions
+are scored), what training fixed (γ and the episode length, read from the
+checkpoint's metadata) and three small functions: the agent's position (for
+pictures), how a reach-avoid :class:`~gcrl_ltl.acting.reach_avoid.Decision` becomes an
+env step (discrete envs take the blocked goal action ``t``; envs over primitives
+whose spec says so combine ``s + t`` when avoiding), and the layout of a batch
+of states (for pictures). Nothing here names an environment.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.resources
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+import envs_mjx
+from envs_mjx.spec import EnvSpec
+from gcrl_ltl.acting.reach_avoid import Decision
+from gcrl_ltl.training.checkpoint import (
+    CHECKPOINT_DIR,
+    Checkpoint,
+    CheckpointMismatchError,
+    load_checkpoint,
+    read_metadata,
+)
+
+
+@dataclass(frozen=True)
+class AgentEnv:
+    """An environment as the LTL agent sees it.
+
+    Attributes:
+        name: environment name (``envs_mjx.make`` name).
+        env: the env the agent steps: ``reset``, ``step``, ``labels``, ``propositions``.
+        sigma: default danger threshold σ (Fig. 5).
+        gamma: discount of the reported discounted return (the training γ).
+        timeout: default episode length (the training episode length).
+        exclusive: at most one proposition holds at a time (planner option).
+        position: ``state -> float[2]`` the agent's position.
+        act: ``(state, Decision) -> state`` one env step for a decision.
+        layout: batched ``state -> dict of arrays`` describing the layouts.
+        draw: ``(layout, positions[T, 2], png_path, title) -> path`` draws one episode.
+        omega: ω of the lasso cost.
+        action_scores: what scores actions per goal in Fig. 5's argmax/argmin:
+            ``"q"`` (the Q head, as the paper) or ``"policy"`` (``log π(a | s, g)``).
+        avoid_temperature: randomness of the blocked action when avoiding
+            (:func:`gcrl_ltl.reach_avoid.reach_avoid`); 0 is Fig. 5's argmax.
+        hold_approach: an agent over primitives brakes when fast and close on its way
+            into a region it is to hold (:func:`gcrl_ltl.acting.holding.approach_brakes`);
+            False: the behaviour before (braking only once inside).
+    """
+
+    name: str
+    env: Any
+    sigma: float
+    gamma: float
+    timeout: int
+    exclusive: bool
+    position: Callable[[Any], jax.Array]
+    act: Callable[[Any, Decision], Any]
+    layout: Callable[[Any], dict[str, jax.Array]]
+    draw: Callable[..., str]
+    omega: float = 5.0
+    action_scores: str = "q"
+    avoid_temperature: float = 0.0
+    hold_approach: bool = True
+
+
+def drawing(spec: EnvSpec) -> Callable[..., str]:
+    """The env's picture function (its ``"module:function"`` is imported on first use)."""
+    def draw(layout, positions, path, title=None) -> str:
+        module, _, function = spec.draw.partition(":")
+        return getattr(importlib.import_module(module), function)(layout, positions, path,
+                                                                  title)
+    return draw
+
+
+def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: float,
+              timeout: int, primitives: str | None = None, **overrides: Any) -> AgentEnv:
+    """The agent's view of environment ``name`` (settings from its spec).
+
+    Args:
+        name: a registered environment.
+        env_config: the env config the checkpoint was trained with.
+        gamma: discount of the reported return (the checkpoint's training γ).
+        timeout: default episode length (the checkpoint's).
+        primitives: primitive-skill checkpoint (name or path) the agent acts through.
+        **overrides: env config fields to change (e.g. ``layout_pool_seed``). Envs
+            with layout splits (``spec.layout_splits``) are evaluated on held-out
+            layouts, ``layout_split="test"``, unless this names another split.
+    """
+    spec = envs_mjx.spec(name)
+    settings = spec.agent
+    if spec.layout_splits:
+        overrides = {"layout_split": "test", **overrides}
+    base = envs_mjx.make(name, **{**(env_config or {}), **overrides})
+    if primitives:
+        from gcrl_ltl.training.primitives import PrimitiveActionEnv
+
+        env = PrimitiveActionEnv.from_checkpoint(base, resolve(primitives),
+                                                 settings.primitive_temperature)
+    else:
+        env = base
+    act = _acting(env, combine=bool(primitives) and settings.combine_when_avoiding)
+    return AgentEnv(name=name, env=env, sigma=settings.sigma, gamma=float(gamma),
+                    timeout=int(timeout), exclusive=settings.exclusive,
+                    position=spec.position, act=act, layout=spec.layout, draw=drawing(spec),
+                    omega=settings.omega, action_scores=settings.action_scores,
+                    avoid_temperature=settings.avoid_temperature)
+
+
+def _acting(env: Any, combine: bool) -> Callable[[Any, Decision], Any]:
+    """``(state, Decision) -> state``: the goal action ``t``, or Fig. 5's ``s + t``."""
+    if not combine:
+        return lambda s, d: env.step(s, d.goal_action)
+
+    def act(state, d: Decision):
+        single = env.primitive_actions(state.obs)[d.goal_action]
+        both = env.combined_action(state.obs, d.safe_action, d.goal_action)
+        return env.step_continuous(state, jnp.where(d.avoiding, both, single))
+
+    return act
+
+
+def resolve(name_or_path: str) -> Path:
+    """A shipped checkpoint name (``letters``) or a path, to the ``.npz`` path."""
+    p = Path(name_or_path)
+    candidates = [p, p.with_suffix(".npz"), CHECKPOINT_DIR / f"{name_or_path}.npz"]
+    for c in candidates:
+        if c.suffix == ".npz" and c.exists():
+            return c
+    shipped = sorted(x.stem for x in CHECKPOINT_DIR.glob("*.npz")
+                     if read_metadata(x).get("kind") == "agent")
+    raise FileNotFoundError(
+        f"no checkpoint {name_or_path!r}; shipped: {', '.join(shipped) or '(none)'} "
+        f"(in {CHECKPOINT_DIR})")
+
+
+def load(name_or_path: str, **overrides: Any) -> tuple[Checkpoint, AgentEnv]:
+    """Load a checkpoint and build the env it was trained for.
+
+    Raises:
+        FileNotFoundError: no such checkpoint.
+        CheckpointMismatchError: the env (after ``overrides``) does not fit the networks.
+    """
+    path = resolve(name_or_path)
+    ckpt = load_checkpoint(path)
+    meta = ckpt.metadata
+    env_name = meta.get("env_name")
+    if env_name not in envs_mjx.names():
+        raise ValueError(f"checkpoint {path} is for env {env_name!r}; the agent knows "
+                         f"{', '.join(envs_mjx.names())}")
+    config = meta.get("config", {})
+    setup = agent_env(env_name, meta.get("env_config"), gamma=training_gamma(config),
+                      timeout=int(meta["episode_length"]),
+                      primitives=config.get("env", {}).get("primitives"), **overrides)
+    _check_fit(meta, setup.env, path)
+    _check_shapes(meta, ckpt.params, path)
+    return ckpt, setup
+
+
+def training_gamma(config: dict[str, Any]) -> float:
+    """The discount a checkpoint was trained with (its learning algorithm's ``gamma``)."""
+    algorithm = config.get("algorithm", "ppo")
+    return float(config[algorithm]["gamma"])
+
+
+def _check_shapes(meta: dict[str, Any], params: dict[str, Any], path: Path) -> None:
+    """Every network's layer shapes must be the widths its metadata records."""
+    for net, widths in meta.get("networks", {}).items():
+        layers = params.get(net)
+        if layers is None:
+            raise CheckpointMismatchError(f"checkpoint {path}: network {net!r} is missing")
+        shapes = [tuple(layer["w"].shape) for layer in layers]
+        expected = list(zip(widths[:-1], widths[1:], strict=True))
+        if shapes != expected:
+            raise CheckpointMismatchError(
+                f"checkpoint {path}: network {net!r} has layers {shapes}, its metadata says "
+                f"{expected}")
+
+
+def _check_fit(meta: dict[str, Any], env: Any, path: Path) -> None:
+    """The agent feeds the networks ``concat(env obs, goal vector)``: sizes must match."""
+    expected = {"base_observation_size": int(env.observation_size),
+                "action_size": int(env.action_size),
+                "propositions": list(env.propositions)}
+    problems = [f"{k}: checkpoint has {meta[k]!r}, env has {v!r}"
+                for k, v in expected.items() if k in meta and meta[k] != v]
+    if problems:
+        raise CheckpointMismatchError(f"checkpoint {path} does not fit this env:\n  "
+                                      + "\n  ".join(problems))

@@ -1,0 +1,2 @@
+"""The `gcrl-ltl` command line: sub-commands and what they print.
+"""

@@ -1,0 +1,90 @@
+"""What ``gcrl-ltl run`` prints about a run, worded for the kind of task.
+
+The kind is read from the plan the agent follows (:func:`task_kind`):
+
+* ``"finite"``: the plan ends at an accepting node and stays there (``F(a & F b)``,
+  ``!a U b``, ``F a & G !d``). A finite episode can settle it: success and the steps
+  it took.
+* ``"repeat"``: the plan has a cycle of goals to visit forever (``GF a & GF b``,
+  ``GF(a & XF b) & G !c``). No finite episode satisfies it; what an episode shows is
+  the number of rounds completed (visits of the automaton's accepting states) and
+  whether the safety part was broken.
+* ``"hold"``: the plan ends by keeping propositions true forever (``FG a``). What an
+  episode shows is how long it held them at its end (the final stretch inside).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+VERDICTS = {1: "satisfied", 0: "undecided", -1: "violated"}
+SHOWN = 20
+"""Episodes listed one per line (the first ones); the summary covers all."""
+
+
+def task_kind(plan: Any) -> str:
+    """``"finite"``, ``"repeat"`` or ``"hold"`` for a :class:`planner.Plan`."""
+    if plan.cycle:
+        return "repeat"
+    if plan.hold_stay:
+        return "hold"
+    return "finite"
+
+
+def _names(mask: int, props: tuple[str, ...]) -> str:
+    return " & ".join(p for i, p in enumerate(props) if mask >> i & 1)
+
+
+def report(result: Any, seed: int) -> list[str]:
+    """The lines printed after the plan: one per episode (the first :data:`SHOWN`)
+    and a summary over all of them.
+
+    Args:
+        result: a :class:`gcrl_ltl.acting.agent.RunResult` (``success``, ``steps``,
+            ``verdicts``, ``accepting_visits``, ``discounted_return`` ``[N]``;
+            ``traces`` ``[K, T + 1, P]``; ``plans``).
+        seed: the seed the run used (printed).
+    """
+    plan = result.plans[0]
+    kind = task_kind(plan)
+    n = len(result.verdicts)
+    horizon = result.traces.shape[1] - 1
+    verdicts = np.asarray(result.verdicts)
+    violated = verdicts < 0
+    lines = []
+    for i in range(min(n, SHOWN)):
+        verdict = VERDICTS[int(verdicts[i])]
+        visits = int(result.accepting_visits[i])
+        if kind == "finite":
+            what = (f"success after {int(result.steps[i])} steps" if result.success[i]
+                    else f"no success ({verdict} after {horizon} steps)")
+        elif kind == "repeat":
+            what = ("violated (no more rounds count)" if violated[i] else
+                    f"{visits} rounds of the cycle completed in {horizon} steps")
+        else:
+            held = _names(plan.hold_stay, plan.props)
+            what = ("violated" if violated[i] else
+                    f"held {held} for the last {visits} of {horizon} steps" if visits
+                    else f"not holding {held} at the end of {horizon} steps")
+        lines.append(f"episode {i}: {what}")
+    if n > SHOWN:
+        lines.append(f"... ({n - SHOWN} more)")
+    over = f"over {n} episode(s) of at most {horizon} steps, seed {seed}"
+    visits = np.asarray(result.accepting_visits)
+    if kind == "finite":
+        steps = np.asarray(result.steps)[np.asarray(result.success, bool)]
+        mean_steps = f"{steps.mean():.1f}" if steps.size else "-"
+        lines.append(f"success rate {result.success_rate:.3f}, mean steps to success "
+                     f"{mean_steps}, discounted return {result.mean_discounted_return:.3f} "
+                     f"{over}")
+    elif kind == "repeat":
+        lines.append(f"rounds per episode {visits.mean():.2f} (median {np.median(visits):g}), "
+                     f"violated {violated.mean():.3f} {over}")
+    else:
+        held = _names(plan.hold_stay, plan.props)
+        lines.append(f"steps holding {held} at the end {visits.mean():.1f} (median "
+                     f"{np.median(visits):g}), holding at the end {np.mean(visits > 0):.3f}, "
+                     f"violated {violated.mean():.3f} {over}")
+    return lines

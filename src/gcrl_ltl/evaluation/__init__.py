@@ -1,0 +1,2 @@
+"""Evaluation: task families, suites, result tables, plan-quality oracle and benchmark.
+"""

@@ -1,0 +1,173 @@
+"""Refit the goal-value function 𝒱 of a trained agent, keeping its policy, critic and Q.
+
+    python -m gcrl_ltl.goal_values.refit letters            # checkpoints/letters.* in place
+    python -m gcrl_ltl.goal_values.refit zones rounds=40 --out runs
+    python -m gcrl_ltl.goal_values.refit zones --evaluate-only   # the 𝒱 as it is
+
+The data come from the agent's own environment (``gcrl_ltl.acting.agent_envs``: on
+ZoneEnv the primitives at the evaluation temperature) in resample mode, on the
+training layouts (``layout_split="train"``; the agent is evaluated on
+``"test"``), and the calibration is measured on the validation layouts; the
+settings are the preset's ``goal_value`` section (``gcrl_ltl.training.config``) with
+``key=value`` overrides of its fields. The checkpoint keeps every other
+parameter bit for bit; its metadata get the new ``config.goal_value``,
+``goal_value_input`` (the :class:`~gcrl_ltl.goal_values.values.GoalValueSpec` the agent
+loads), ``networks.goal_value``, ``evaluation.goal_value`` (sanity metrics and
+calibration against measured returns) and a ``training.goal_value_refit``
+record (command, wall time, losses, versions).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+from gcrl_ltl.acting import agent_envs
+from gcrl_ltl.goal_values.goal_value_train import GoalValueConfig, make_goal_value_trainer
+from gcrl_ltl.goal_values.goals import GoalEnv
+from gcrl_ltl.goal_values.values import GoalValueSpec, value_all_goals
+from gcrl_ltl.rl.nn import apply as nn_apply
+from gcrl_ltl.training import checkpoint as ck
+from gcrl_ltl.training import config as C
+from gcrl_ltl.training.sanity import goal_value_report
+
+
+def goal_value_config(env_name: str, overrides: Sequence[str] = ()) -> GoalValueConfig:
+    """The preset's ``goal_value`` section (the shipped 𝒱's settings live in the env's
+    presets, so ``gcrl-ltl train`` fits the same 𝒱), then ``key=value`` overrides of its
+    fields."""
+    cfg = C.get_preset(env_name)
+    cfg = C.apply_overrides(cfg, [f"goal_value.{o}" for o in overrides])
+    return cfg.goal_value
+
+
+FIT_SPLIT, EVAL_SPLIT = "train", "validation"
+"""Layout splits of 𝒱's data and of its calibration (module docstring)."""
+
+
+def _resample_env(name: str, length: int, split: str) -> tuple[Any, Any, GoalEnv]:
+    """``(checkpoint, AgentEnv, resample-mode goal env)``: episodes of ``length`` steps on
+    ``split``'s layouts."""
+    ckpt, setup = agent_envs.load(name, layout_split=split)
+    env = GoalEnv(setup.env, length, goal_vectors=jnp.asarray(ckpt.goal_vectors),
+                  on_reach="resample")
+    return ckpt, setup, env
+
+
+def _policy_sample(activation: str):
+    def sample(p, rng, obs):  # the PPO policy (categorical)
+        return jax.random.categorical(rng, nn_apply(p["policy"], obs, activation)).astype(
+            jnp.int32)
+    return sample
+
+
+def evaluate(name: str, gv_cfg: GoalValueConfig, eval_episodes: int = 1024,
+             eval_seed: int = 2024, split: str = EVAL_SPLIT) -> dict[str, Any]:
+    """The checkpoint's 𝒱 as it is (``evaluation.goal_value_report``) on ``split``'s layouts;
+    ``gv_cfg`` gives the collection length and the acting rule."""
+    ckpt, setup, env = _resample_env(name, gv_cfg.length, split)
+    activation = ckpt.metadata.get("activation", "relu")
+    spec = GoalValueSpec.from_dict(ckpt.metadata.get("goal_value_input"))
+    cfg = dataclasses.replace(gv_cfg, input=spec.input, head=spec.head,
+                              first_step=spec.first_step)
+    report = goal_value_report(env, dict(ckpt.params), cfg, setup.gamma, activation,
+                               _policy_sample(activation), eval_episodes, eval_seed)
+    return {**report, "layout_split": split}
+
+
+def refit(name: str, gv_cfg: GoalValueConfig, progress: bool = True,
+          eval_episodes: int = 1024, eval_seed: int = 2024,
+          command: str = "") -> tuple[dict, dict]:
+    """Fit 𝒱 for the checkpoint ``name`` on the training layouts and evaluate it on the
+    validation layouts (``command``: recorded).
+
+    Returns:
+        ``(params, metadata)`` of the updated checkpoint.
+    """
+    ckpt, setup, env = _resample_env(name, gv_cfg.length, FIT_SPLIT)
+    meta = dict(ckpt.metadata)
+    activation = meta.get("activation", "relu")
+    goal_vectors = jnp.asarray(ckpt.goal_vectors)
+    params = dict(ckpt.params)
+
+    def value_all(p, base_obs):
+        return value_all_goals(p["value"], base_obs, goal_vectors, activation)
+
+    sample = _policy_sample(activation)
+    init, one_round = make_goal_value_trainer(env, sample, value_all, gv_cfg, activation)
+    gs = init(jax.random.key(gv_cfg.seed))
+    start, losses = time.perf_counter(), []
+    for r in range(gv_cfg.rounds):
+        gs, m = one_round(gs, params)
+        losses.append(round(float(m.loss), 6))
+        if progress:
+            print(f"round {r + 1}/{gv_cfg.rounds}  loss {losses[-1]:.6f}  "
+                  f"{time.perf_counter() - start:.0f} s", flush=True)
+    fit_s = time.perf_counter() - start
+    params["goal_value"] = jax.device_get(gs.params)
+    _, _, env_eval = _resample_env(name, gv_cfg.length, EVAL_SPLIT)
+    report = {**goal_value_report(env_eval, params, gv_cfg, setup.gamma, activation, sample,
+                                  eval_episodes, eval_seed), "layout_split": EVAL_SPLIT}
+    meta["config"] = {**meta.get("config", {}), "goal_value": C.to_dict(gv_cfg)}
+    meta["goal_value_input"] = gv_cfg.spec.to_dict()
+    meta["networks"] = {**meta.get("networks", {}), "goal_value": [
+        int(layer["w"].shape[0]) for layer in params["goal_value"]]
+        + [int(params["goal_value"][-1]["w"].shape[1])]}
+    meta["evaluation"] = {**meta.get("evaluation", {}), "goal_value": report}
+    from gcrl_ltl.training.train import versions
+
+    meta["training"] = {**meta.get("training", {}), "goal_value_refit": {
+        "command": command,
+        "how": "𝒱 refit on the shipped policy, critic and Q (gcrl_ltl.goal_values.refit)",
+        "layout_split": FIT_SPLIT,
+        "wall_time_s": round(fit_s, 1), "losses": losses,
+        "device": f"{jax.devices()[0].platform}:{jax.devices()[0].device_kind}",
+        "versions": versions(),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}}
+    return params, meta
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Command line (module docstring)."""
+    p = argparse.ArgumentParser(prog="python -m gcrl_ltl.goal_values.refit",
+                                description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("agent", help="shipped checkpoint name (letters, zones) or path")
+    p.add_argument("overrides", nargs="*", help="GoalValueConfig fields, key=value")
+    p.add_argument("--preset", help="config preset (default: the checkpoint's env)")
+    p.add_argument("--out", help="output directory (default: next to the checkpoint)")
+    p.add_argument("--eval-episodes", type=int, default=1024)
+    p.add_argument("--evaluate-only", action="store_true",
+                   help="only measure the checkpoint's 𝒱 (validation layouts); writes nothing")
+    args = p.parse_args(argv)
+    path = agent_envs.resolve(args.agent)
+    env_name = ck.read_metadata(path)["env_name"]
+    gv_cfg = goal_value_config(args.preset or env_name, args.overrides)
+    if args.evaluate_only:
+        print(_summary(evaluate(args.agent, gv_cfg, args.eval_episodes)))
+        return
+    command = " ".join(["python -m gcrl_ltl.goal_values.refit", args.agent, *args.overrides])
+    params, meta = refit(args.agent, gv_cfg, eval_episodes=args.eval_episodes, command=command)
+    ckpt = ck.load_checkpoint(path)
+    out = (Path(args.out) if args.out else path.parent) / path.stem
+    saved = ck.save_checkpoint(out, params, meta, goal_vectors=ckpt.goal_vectors)
+    print(saved)
+    print(_summary(meta["evaluation"]["goal_value"]))
+
+
+def _summary(report: dict[str, Any]) -> str:
+    cal = report.get("calibration", {})
+    parts = [f"{k}: corr {v['corr']}, mae {v['mae']} ({v['pairs']} pairs)"
+             for k, v in cal.items() if isinstance(v, dict)]
+    return "\n".join(parts)
+
+
+if __name__ == "__main__":
+    main()

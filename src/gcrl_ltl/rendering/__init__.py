@@ -1,0 +1,2 @@
+"""Seeing runs: recorded episodes, plots, videos.
+"""

@@ -1,0 +1,3 @@
+"""The RL core: networks, Adam, distributions, losses, GAE, rollouts, PPO, the episode
+wrappers.
+"""
