@@ -54,7 +54,7 @@ class AgentEnv:
         action_scores: what scores actions per goal in Fig. 5's argmax/argmin:
             ``"q"`` (the Q head, as the paper) or ``"policy"`` (``log π(a | s, g)``).
         avoid_temperature: randomness of the blocked action when avoiding
-            (:func:`gcrl_ltl.reach_avoid.reach_avoid`); 0 is Fig. 5's argmax.
+            (:func:`gcrl_ltl.acting.reach_avoid.reach_avoid`); 0 is Fig. 5's argmax.
         hold_approach: an agent over primitives brakes when fast and close on its way
             into a region it is to hold (:func:`gcrl_ltl.acting.holding.approach_brakes`);
             False: the behaviour before (braking only once inside).

@@ -18,7 +18,7 @@ violates the task, or from whose first label no executable plan exists, is
 refused with one line. Plans avoid the letters whose new obligations cost more
 than a detour (``avoid_margin``, :func:`planner.planning.search.best_lasso`), and
 a plan's hold keeps the agent inside its region (``hold`` of
-:func:`gcrl_ltl.reach_avoid.reach_avoid`).
+:func:`gcrl_ltl.acting.reach_avoid.reach_avoid`).
 
 Tasks planned by :class:`planner.planning.conjunctions.ConjunctionPlanner` (too large
 for one automaton) are not tracked: their plans are followed as before.
@@ -100,7 +100,7 @@ class Segment(NamedTuple):
 
 
 #: Steps by which a move must bring the target nearer than a danger for the danger not to
-#: block it (``relative`` of :func:`gcrl_ltl.reach_avoid.reach_avoid`, Q scores only; None:
+#: block it (``relative`` of :func:`gcrl_ltl.acting.reach_avoid.reach_avoid`, Q scores only; None:
 #: Fig. 5's blocking).
 TARGET_LEAD: float | None = 0.5
 #: Steps of (position, action) memory of the tracked rollout (:func:`tried_here`), used

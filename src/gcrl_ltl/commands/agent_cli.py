@@ -236,7 +236,7 @@ def _check_skill_overrides(skills, overrides: list[str]) -> None:
 def _suites() -> str:
     """The suites of every env, for ``--help``: ``paper, avoidance (letters); ...``."""
     import envs_mjx
-    from gcrl_ltl.suites import suites
+    from gcrl_ltl.evaluation.suites import suites
 
     return "; ".join(f"{', '.join(suites(n)) or '(none)'} for {n}" for n in envs_mjx.names())
 
