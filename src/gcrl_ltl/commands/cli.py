@@ -95,12 +95,16 @@ def integer(low: int, high: int | None = None) -> Callable[[str], int]:
     return parse
 
 
-def fraction(text: str) -> float:
-    """argparse type: a number in (0, 1] (at least the smallest normal float32)."""
+def _number(text: str) -> float:
     try:
-        value = float(text)
+        return float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+
+
+def fraction(text: str) -> float:
+    """argparse type: a number in (0, 1] (at least the smallest normal float32)."""
+    value = _number(text)
     if not FLOAT32_TINY <= value <= 1.0:  # also refuses nan
         raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}")
     return value
@@ -108,10 +112,7 @@ def fraction(text: str) -> float:
 
 def non_negative(text: str) -> float:
     """argparse type: a finite number ``>= 0``."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    value = _number(text)
     if not (math.isfinite(value) and value >= 0.0):
         raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
     return value
@@ -119,8 +120,8 @@ def non_negative(text: str) -> float:
 
 def positive(text: str) -> float:
     """argparse type: a finite number ``> 0``."""
-    value = non_negative(text)
-    if value == 0.0:
+    value = _number(text)
+    if not (math.isfinite(value) and value > 0.0):
         raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
     return value
 

@@ -198,7 +198,7 @@ def run_updates(
                 bar.set_postfix(sps=f"{sps:.0f}", success=f"{float(m.success_rate):.3f}",
                                 steps=f"{float(m.steps_to_goal):.1f}",
                                 ent=f"{float(m.loss.entropy):.2f}")
-        out_of_time = deadline is not None and time.perf_counter() >= deadline
+        out_of_time = deadline is not None and u + 1 < end and time.perf_counter() >= deadline
         if out_of_time:
             log["stopped"] = (f"time limit of {max_seconds:g} s: stopped after update {u + 1} "
                               f"of {num_updates}")
