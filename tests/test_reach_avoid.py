@@ -161,9 +161,10 @@ WALLED_TASK = "(!f U c) & (!l U (i & (!b U h)))"
 
 @pytest.fixture(scope="module")
 def letters_agent():
+    """The shipped agent with Fig. 5's rule on Q (its label model set aside)."""
     from gcrl_ltl.acting.agent import LTLAgent
 
-    return LTLAgent.load("letters")
+    return LTLAgent.load("letters").without_label_model()
 
 
 @pytest.mark.parametrize("lead", [None, 0.5])
@@ -183,3 +184,16 @@ def test_a_target_beside_a_danger_is_reached_with_relative_blocking(letters_agen
     letters_agent._segments.clear()
     assert int(r.verdicts[0]) != -1  # never on a danger
     assert bool(r.success[0]) == (lead is not None)
+
+
+def test_a_target_beside_a_danger_is_reached_with_the_label_model():
+    import jax
+
+    from gcrl_ltl.acting.agent import LTLAgent
+
+    agent = LTLAgent.load("letters")
+    env = agent.env
+    layout = jnp.asarray(env.parse_layout(WALLED))
+    state = jax.vmap(env.make_state)(layout[None], jnp.asarray([[5, 0]], jnp.int32))
+    r = agent.run_tasks([WALLED_TASK], seed=0, timeout=75, sigma=0.95, initial_state=state)
+    assert bool(r.success[0])

@@ -67,12 +67,16 @@ def test_pipeline_end_to_end_on_letters(tmp_path):
                  "ppo.value_hidden=16", "ppo.q_hidden=16", "goal_value.hidden=16",
                  "goal_value.rounds=1", "goal_value.num_envs=8", "goal_value.length=75",
                  "goal_value.samples_per_round=256", "goal_value.epochs=1",
-                 "goal_value.minibatch_size=128", "eval.num_envs=16"]
+                 "goal_value.minibatch_size=128", "eval.num_envs=16",
+                 "next_labels.num_envs=8", "next_labels.length=10", "next_labels.updates=5",
+                 "next_labels.minibatch_size=16", "next_labels.hidden=16"]
     path = train_goal_conditioned("letters", overrides=overrides, out_dir=tmp_path,
                                   progress=False)
     ckpt = ck.load_checkpoint(path)
-    assert set(ckpt.params) == {"policy", "value", "q", "goal_value"}
+    assert set(ckpt.params) == {"policy", "value", "q", "goal_value", "next_labels"}
     meta = ckpt.metadata
+    assert meta["networks"]["next_labels"] == [637, 16, 48]
+    assert meta["training"]["next_labels"]["check"]["pairs"] == 8 * 10 * 4
     assert meta["env_name"] == "letters" and meta["base_observation_size"] == 637
     assert meta["goal_size"] == 49 and meta["action_size"] == 4 and len(meta["propositions"]) == 12
     assert meta["training"]["env_steps"] == 128

@@ -41,6 +41,7 @@ import numpy as np
 from gcrl_ltl.acting import agent_envs, plan_arrays
 from gcrl_ltl.acting import execution as execution_mod
 from gcrl_ltl.acting.reach_avoid import reach_avoid
+from gcrl_ltl.goal_values import next_labels
 from gcrl_ltl.goal_values.values import (
     GoalValueSpec,
     goal_value_places,
@@ -134,7 +135,8 @@ class LTLAgent:
     Args:
         setup: the environment the agent acts in and its settings
             (:class:`gcrl_ltl.acting.agent_envs.AgentEnv`).
-        params: ``{"policy", "value", "q", "goal_value"}`` network parameters.
+        params: ``{"policy", "value", "q", "goal_value"}`` network parameters, and
+            ``"next_labels"`` where the checkpoint has a one-step label model.
         goal_vectors: ``[P, G]`` goal representation the networks were trained with.
         activation: hidden activation of the networks.
         goal_value_spec: what 𝒱 reads and where the first step's values come from
@@ -165,6 +167,20 @@ class LTLAgent:
                    ckpt.metadata.get("activation", "relu"),
                    GoalValueSpec.from_dict(ckpt.metadata.get("goal_value_input")))
 
+    @property
+    def blocks_exactly(self) -> bool:
+        """Whether the danger rule blocks the actions that enter a danger, by the
+        one-step label model (:mod:`gcrl_ltl.goal_values.next_labels`; Q-scored envs whose
+        checkpoint has one), instead of Fig. 5's thresholds on Q."""
+        return self.setup.action_scores == "q" and next_labels.PARAMS_KEY in self.params
+
+    def without_label_model(self) -> LTLAgent:
+        """The same agent with Fig. 5's danger rule (thresholds on Q) in place of the
+        one-step label model (an ablation; the other parameters are shared)."""
+        params = {k: v for k, v in self.params.items() if k != next_labels.PARAMS_KEY}
+        return type(self)(self.setup, params, self.goal_vectors, self.activation,
+                          self.goal_value_spec)
+
     # ------------------------------------------------------------------ planning
     def planner(self, formula: str) -> Planner | ConjunctionPlanner:
         """The cached planner of a formula over this env's propositions (a
@@ -194,11 +210,14 @@ class LTLAgent:
         """Each episode's planner values at ``obs [N, O]``, one batched query: the
         pairwise table, or places where 𝒱 locates them
         (:func:`gcrl_ltl.goal_values.values.has_places`), with a detour around a danger
-        on the way costing ``-2 log σ`` (the agent's σ)."""
+        on the way costing ``-2 log σ`` (the agent's σ), or nothing where the agent has a
+        one-step label model (:attr:`blocks_exactly`: it steps past a danger on a
+        shortest route; any charge for passing one made it choose longer routes:
+        ``danger`` in ``scripts/bench_plans.py``)."""
         if not has_places(self.goal_value_spec):
             return [planner_values(t) for t in np.asarray(self._table(obs))]
         tables = [np.asarray(x) for x in self._places(obs)]
-        detour = execution_mod.default_margin(self.setup.sigma)
+        detour = 0.0 if self.blocks_exactly else execution_mod.default_margin(self.setup.sigma)
         return [planner_values(*row, detour=detour) for row in zip(*tables, strict=True)]
 
     def make_plans(self, formulas: Sequence[str], obs: jax.Array, *, random_path: bool = False,

@@ -87,6 +87,7 @@ def reach_avoid(
     explore: jax.Array | None = None,
     relative: float | None = None,
     tried: jax.Array | None = None,
+    enters: jax.Array | None = None,
 ) -> Decision:
     """Fig. 5 for one state.
 
@@ -126,6 +127,12 @@ def reach_avoid(
             memoryless rule that takes the same action in the same state again is in
             a loop (a blocked goal action and the way back alternating). Only for targets
             with positive literals; None: no memory.
+        enters: ``[P, A]`` probability that action ``a`` leads into ``g`` at the next
+            step (:mod:`gcrl_ltl.goal_values.next_labels`, discrete envs). Given, the
+            danger rule blocks exactly the actions that enter a danger (probability ≥ ½;
+            ``relative`` and σ's blocking are not used; the target's negative literals
+            count at any distance) and fires where the free goal action would enter
+            one; a move next to a danger stays allowed.
 
     Returns:
         The :class:`Decision`.
@@ -146,6 +153,14 @@ def reach_avoid(
         neg.any(), leave_score, jnp.where(stay_b.any(), stay_score, jnp.zeros(num_actions))
     )
     score = jnp.where(has_pos, reach_score, fallback)
+    if enters is not None:
+        # with exact blocking, of the moves about as good as the best (within ``relative``)
+        # take the one farthest from the dangers: a shortest route that does not pass them
+        exact = mask_to_bool(avoid, num_props) | (neg & has_pos)
+        near_danger = jnp.max(jnp.where(exact[:, None], q, -big), axis=0)
+        lead = relative or 1.0
+        as_good = (score * lead >= jnp.max(score)) & exact.any() & has_pos
+        score = jnp.where(as_good, jnp.max(score) + 2.0 - near_danger, score)
     # the memory ranks moves towards a target only (none once the task asks for nothing)
     ranked = score if tried is None else jnp.where(has_pos, untried_first(score, tried), score)
 
@@ -156,16 +171,22 @@ def reach_avoid(
     k = jnp.argmax(danger_v)
     avoiding = danger_v[k] >= sigma
 
-    dangerous = jnp.argmax(q[k])
-    safe = jnp.argmin(q[k])
-    # Besides d, block every action whose own Q towards any danger within reach is ≥ σ
-    # (a second copy of the danger next to the agent); never fires for log-π scores.
-    close = danger_set & (v_danger >= sigma)
-    toward = (relative * q >= score[None, :]) if relative else jnp.ones_like(q, bool)
-    into = jnp.any(close[:, None] & (q >= sigma) & toward, axis=0)
-    blocked_actions = ((jnp.arange(num_actions) == dangerous) & toward[k]) | into
+    if enters is not None:  # the one-step label model: block what enters a danger
+        danger_of = jnp.max(jnp.where(exact[:, None], enters, 0.0), axis=0)
+        blocked_actions = danger_of >= 0.5
+        avoiding = blocked_actions[jnp.argmax(ranked)]  # fires where the free move enters
+        dangerous, safe = jnp.argmax(danger_of), jnp.argmin(danger_of)
+    else:
+        dangerous = jnp.argmax(q[k])
+        safe = jnp.argmin(q[k])
+        # Besides d, block every action whose own Q towards any danger within reach is ≥ σ
+        # (a second copy of the danger next to the agent); never fires for log-π scores.
+        close = danger_set & (v_danger >= sigma)
+        toward = (relative * q >= score[None, :]) if relative else jnp.ones_like(q, bool)
+        into = jnp.any(close[:, None] & (q >= sigma) & toward, axis=0)
+        blocked_actions = ((jnp.arange(num_actions) == dangerous) & toward[k]) | into
+        danger_of = jnp.max(jnp.where(close[:, None], q, -big), axis=0)
     # Everything blocked (dangers on several sides): only the least dangerous moves remain.
-    danger_of = jnp.max(jnp.where(close[:, None], q, -big), axis=0)
     least = (danger_of > jnp.min(danger_of)) | (jnp.arange(num_actions) == dangerous)
     least = jnp.where(least.all(), jnp.arange(num_actions) == dangerous, least)
     blocked_actions = jnp.where(blocked_actions.all(), least, blocked_actions)

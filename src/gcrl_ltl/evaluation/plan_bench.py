@@ -27,6 +27,8 @@ bound on ZoneEnv. Variants (:data:`VARIANTS`), all on the same layouts and tasks
 * ``first:critic`` / ``first:goal_value``: the first step weighed by the critic
   ``V(s, g)`` or by 𝒱(s, -1, g) (one of them is ``planned``);
 * ``const_gv``: 𝒱 replaced by a constant, the first step kept;
+* ``fig5``: the danger rule of Fig. 5 on Q in place of the one-step label model
+  (:attr:`~gcrl_ltl.acting.agent.LTLAgent.blocks_exactly`; agents that have one);
 * ``uniform``: every value a constant (uniform weights);
 * ``random``: a random accepting path (``random_path=True``, App. F.3).
 """
@@ -54,7 +56,7 @@ from gcrl_ltl.evaluation.plan_oracle import (
 from gcrl_ltl.goal_values.values import has_places
 
 VARIANTS = ("planned", "replan", "pairwise", "pairwise_replan", "first:critic",
-            "first:goal_value", "const_gv", "uniform", "random")
+            "first:goal_value", "const_gv", "fig5", "uniform", "random")
 """Planning variants, in the order they are run (module docstring)."""
 
 Layout = dict[str, np.ndarray]
@@ -226,6 +228,8 @@ def variant(base: LTLAgent, name: str, check_every: int) -> tuple[LTLAgent, dict
             return None
         agent = _with_first_step(base, step)
         return None if agent is None else (agent, {})
+    if name == "fig5":
+        return (base.without_label_model(), {}) if base.blocks_exactly else None
     if name in ("const_gv", "uniform"):
         return _ConstantValues(base, keep_first=name == "const_gv"), {}
     if name == "random":

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from gcrl_ltl.goal_values.goal_value_train import GoalValueConfig
+from gcrl_ltl.goal_values.next_labels import NextLabelConfig
 from gcrl_ltl.rl.ppo import PPOConfig
 from gcrl_ltl.training import validation as V
 from gcrl_ltl.training.gcsl import GCSLConfig
@@ -75,6 +76,8 @@ class TrainConfig:
     """Goal-conditioned supervised learning (Alg. 2)."""
     goal_value: GoalValueConfig = field(default_factory=GoalValueConfig)
     """Regression of the goal-value function."""
+    next_labels: NextLabelConfig = field(default_factory=NextLabelConfig)
+    """The one-step label model of discrete envs (after 𝒱)."""
     eval: EvalConfig = field(default_factory=EvalConfig)
     """Final evaluation."""
     checkpoint_every: int = 100
@@ -154,7 +157,10 @@ def _rules() -> dict[str, V.Rule]:
         "ppo.q_bootstrap": V.one_of("critic", "max_q"),
         "goal_value.hidden": V.widths(), "goal_value.j0_fraction": unit,
         "goal_value.rounds": V.at_least(0), "goal_value.seed": V.at_least(0),
+        "next_labels.hidden": V.widths(), "next_labels.seed": V.at_least(0),
     })
+    for k in ("num_envs", "length", "updates", "minibatch_size", "lr"):
+        rules[f"next_labels.{k}"] = pos
     for k in ("lr", "num_envs", "length", "samples_per_round", "epochs", "minibatch_size",
               "max_grad_norm"):
         rules[f"goal_value.{k}"] = pos

@@ -27,6 +27,7 @@ import jax
 import numpy as np
 
 import envs_mjx
+from gcrl_ltl.goal_values import next_labels
 from gcrl_ltl.goal_values.goal_value_train import make_goal_value_trainer
 from gcrl_ltl.goal_values.goals import GoalEnv
 from gcrl_ltl.goal_values.values import value_all_goals
@@ -469,6 +470,12 @@ def train_goal_conditioned(
                   "goal_value_losses": gv_log["losses"]}
         how = ("goal-conditioned PPO with a Q head (Alg. 1), then regression of the "
                "goal-value function on goal-chasing trajectories (Eq. 5)")
+        if cfg.env.discrete and cfg.next_labels.enabled:
+            base = envs_mjx.make(cfg.env.name, **dict(cfg.env.config))
+            params[next_labels.PARAMS_KEY], record = next_labels.fit_next_labels(
+                base, cfg.next_labels, C.learner(cfg).activation)
+            timing["next_labels"] = {**record, "check_layout_split": "training (fresh walks)"}
+            how += ", and the one-step label model of the reach-avoid rule"
     if cfg.algorithm == "gcsl":  # Alg. 2 regresses the paper's 𝒱 (concatenated input)
         cfg = C.replace(cfg, **{"goal_value.input": "concat", "goal_value.head": "sigmoid",
                                 "goal_value.first_step": "critic"})
