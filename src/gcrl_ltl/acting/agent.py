@@ -252,6 +252,7 @@ class LTLAgent:
         if length in self._chunks:
             return self._chunks[length]
         env, setup = self.env, self.setup
+        temperature = 0.0 if self.blocks_exactly else setup.avoid_temperature
 
         def body(carry, key):
             state, ptr, plans, sigma = carry
@@ -262,10 +263,15 @@ class LTLAgent:
                                 self.activation)
             pos, neg, avoid, stay = plan_arrays.current(plans, ptr)
             keys = jax.random.split(key, ptr.shape[0])
+            # the danger rule as in tracked execution: the label model where there is one
+            enters = (next_labels.probabilities(self.params[next_labels.PARAMS_KEY], state.obs,
+                                                q.shape[-2], self.activation)
+                      if self.blocks_exactly else None)
             decision = jax.vmap(
-                functools.partial(reach_avoid, temperature=setup.avoid_temperature,
+                functools.partial(reach_avoid, temperature=temperature,
                                   danger_from_q=setup.action_scores == "q"),
-                in_axes=(0, 0, 0, 0, 0, 0, None, 0))(q, v, pos, neg, avoid, stay, sigma, keys)
+                in_axes=(0, 0, 0, 0, 0, 0, None, 0))(q, v, pos, neg, avoid, stay, sigma, keys,
+                                                     enters=enters)
             out = (labels, jax.vmap(setup.position)(state), ptr)
             state = jax.vmap(setup.act)(state, decision)
             return (state, ptr, plans, sigma), out
