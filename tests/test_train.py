@@ -184,3 +184,20 @@ def test_a_time_box_finishes_and_saves_the_agent_trained_so_far(tmp_path):
     assert training["stopped"] == "time limit of 1e-09 s: stopped after update 1 of 2"
     assert training["command"].endswith("--max-seconds 1e-09")
     assert ck.read_metadata(tmp_path / "letters.train")["updates"] == 1  # resumable
+
+
+def test_resuming_allows_the_sections_fitted_after_training():
+    """𝒱 and the label model are fitted after the updates: their settings may change on
+    resume, and a state saved before the label model existed (no next_labels keys)
+    resumes; any other change is refused."""
+    from gcrl_ltl.training.train import check_resumable
+
+    now = C.to_dict(C.get_preset("letters"))
+    saved = {k: v for k, v in now.items() if k != "next_labels"}
+    check_resumable(saved, now, "old.train")
+    changed = C.to_dict(C.replace(C.get_preset("letters"), **{"next_labels.updates": 5,
+                                                               "goal_value.rounds": 2}))
+    check_resumable(now, changed, "run.train")
+    with pytest.raises(ck.CheckpointMismatchError, match="ppo.gamma"):
+        check_resumable(now, C.to_dict(C.replace(C.get_preset("letters"),
+                                                 **{"ppo.gamma": 0.9})), "run.train")

@@ -292,6 +292,11 @@ def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
+AFTER_TRAINING = ("goal_value.", "next_labels.")
+"""Config sections fitted after the agent's updates: free to change on resume (and absent
+from training states saved before the label model existed)."""
+
+
 def check_resumable(saved: dict[str, Any], now: dict[str, Any], path: Any) -> None:
     """Refuse to resume a training state under settings that change the result so far.
 
@@ -300,12 +305,13 @@ def check_resumable(saved: dict[str, Any], now: dict[str, Any], path: Any) -> No
     """
     a, b = _flat(saved), _flat(now)
     changed = [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)
-               and k not in RESUMABLE_FIELDS and not k.startswith("goal_value.")]
+               and k not in RESUMABLE_FIELDS and not k.startswith(AFTER_TRAINING)]
     if changed:
         raise ck.CheckpointMismatchError(
             f"{path}: cannot resume with other settings: "
             + "; ".join(f"{k} was {a.get(k)!r}, now {b.get(k)!r}" for k in changed)
-            + f" (only {', '.join(RESUMABLE_FIELDS)} and goal_value.* may change)")
+            + f" (only {', '.join(RESUMABLE_FIELDS)}, goal_value.* and next_labels.* may "
+            f"change)")
 
 
 def run_goal_value(env_resample: Any, trainer: Trainer, params: dict[str, Any],
