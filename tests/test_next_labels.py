@@ -118,3 +118,19 @@ def test_a_danger_in_front_of_the_target_is_gone_around(letters_agent):
     assert bool(runs["exact"].success[0])
     assert int(runs["exact"].steps[0]) == 2  # up, then left onto c
     assert int(runs["fig5"].verdicts[0]) == -1  # the Q rule steps onto h
+
+
+def test_only_q_scored_agents_of_a_discrete_env_get_one():
+    from gcrl_ltl.training import config as C
+
+    assert NL.applies("letters", C.get_preset("letters").env)
+    # ZoneEnv acts through primitive skills scored by the policy; the Ant is continuous
+    assert not NL.applies("zones", C.get_preset("zones").env)
+    assert not NL.applies("ant16rooms", C.get_preset("ant16rooms").env)
+
+
+def test_the_refit_refuses_an_agent_that_would_not_use_it(capsys):
+    with pytest.raises(SystemExit) as e:
+        NL.main(["zones", "--evaluate-only"])
+    assert e.value.code == 2
+    assert "score discrete actions of the env itself by Q" in capsys.readouterr().err

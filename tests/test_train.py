@@ -201,3 +201,20 @@ def test_resuming_allows_the_sections_fitted_after_training():
     with pytest.raises(ck.CheckpointMismatchError, match="ppo.gamma"):
         check_resumable(now, C.to_dict(C.replace(C.get_preset("letters"),
                                                  **{"ppo.gamma": 0.9})), "run.train")
+
+
+def test_pipeline_end_to_end_on_zones_over_the_primitives(tmp_path):
+    """The ZoneEnv pipeline (discrete primitive skills over a continuous env): its agent
+    scores actions by the policy, so no label model is fitted (fitting one stepped the
+    continuous env with integer actions)."""
+    overrides = ["ppo.num_envs=8", "ppo.rollout_len=8", "ppo.total_steps=128",
+                 "ppo.minibatches=2", "ppo.epochs=1", "ppo.policy_hidden=16",
+                 "ppo.value_hidden=16", "ppo.q_hidden=16", "goal_value.hidden=16",
+                 "goal_value.rounds=1", "goal_value.num_envs=8", "goal_value.length=40",
+                 "goal_value.samples_per_round=128", "goal_value.epochs=1",
+                 "goal_value.minibatch_size=64", "eval.num_envs=8", "env.episode_length=40"]
+    path = train_goal_conditioned("zones", preset="zones_cpu", overrides=overrides,
+                                  out_dir=tmp_path, progress=False)
+    ckpt = ck.load_checkpoint(path)
+    assert set(ckpt.params) == {"policy", "value", "q", "goal_value"}
+    assert "next_labels" not in ckpt.metadata["training"]

@@ -47,7 +47,8 @@ class NextLabelConfig:
     """Data and fit of the one-step label model (module docstring)."""
 
     enabled: bool = True
-    """Fit it after 𝒱 (discrete envs only; continuous ones ignore it)."""
+    """Fit the one-step label model after 𝒱 (envs whose agent scores discrete actions
+    by Q, see :func:`applies`; others ignore it)."""
     num_envs: int = 256
     """Random walks in parallel."""
     length: int = 100
@@ -62,6 +63,16 @@ class NextLabelConfig:
     """Adam learning rate."""
     seed: int = 0
     """Seed of the walks, the initialisation and the minibatches."""
+
+
+def applies(env_name: str, env_cfg: Any) -> bool:
+    """Whether agents of this env use a label model: discrete actions of the env itself
+    (not primitive skills over a continuous env, which change the labels over many
+    steps) scored by Q (``AgentSettings.action_scores``), as on LetterWorld."""
+    import envs_mjx
+
+    return (bool(env_cfg.discrete) and not env_cfg.primitives
+            and envs_mjx.spec(env_name).agent.action_scores == "q")
 
 
 def probabilities(params: nn.Params, base_obs: jax.Array, num_props: int,
@@ -220,10 +231,13 @@ def main(argv: Sequence[str] | None = None) -> None:
     args = p.parse_args(argv)
     path = agent_envs.resolve(args.agent)
     meta = ck.read_metadata(path)
-    if not meta.get("discrete", False):
-        p.error(f"{args.agent}: the label model is for discrete actions; this agent's are "
-                f"continuous")
     preset = C.get_preset(C.default_preset(meta["env_name"]), meta["env_name"])
+    trained = C.replace(preset, **{"env.discrete": bool(meta.get("discrete", False)),
+                                   "env.primitives": meta.get("config", {}).get(
+                                       "env", {}).get("primitives")})
+    if not applies(meta["env_name"], trained.env):
+        p.error(f"{args.agent}: the label model is for agents that score discrete actions "
+                f"of the env itself by Q (LetterWorld); {meta['env_name']} agents do not")
     cfg = C.validate(C.apply_overrides(preset, [f"next_labels.{o}" for o in args.overrides]))
     cfg = cfg.next_labels
     if args.evaluate_only:

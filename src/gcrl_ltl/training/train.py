@@ -476,7 +476,7 @@ def train_goal_conditioned(
                   "goal_value_losses": gv_log["losses"]}
         how = ("goal-conditioned PPO with a Q head (Alg. 1), then regression of the "
                "goal-value function on goal-chasing trajectories (Eq. 5)")
-        if cfg.env.discrete and cfg.next_labels.enabled:
+        if cfg.next_labels.enabled and next_labels.applies(env_name, cfg.env):
             base = envs_mjx.make(cfg.env.name, **dict(cfg.env.config))
             params[next_labels.PARAMS_KEY], record = next_labels.fit_next_labels(
                 base, cfg.next_labels, C.learner(cfg).activation)
