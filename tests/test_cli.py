@@ -179,6 +179,18 @@ def _result(plan, success, steps, verdicts, visits, horizon=75):
         mean_discounted_return=float(np.where(success, 0.5, 0.0).mean()))
 
 
+def test_run_says_when_the_label_model_keeps_the_agent_off_a_letter():
+    import dataclasses
+
+    from gcrl_ltl.commands.run_report import danger_rule
+
+    avoiding = _plan()
+    avoiding = dataclasses.replace(avoiding, prefix=(dataclasses.replace(
+        avoiding.prefix[0], avoid=2),))
+    assert danger_rule(avoiding, True)[0].startswith("danger rule: the moves that enter")
+    assert danger_rule(avoiding, False) == [] and danger_rule(_plan(), True) == []
+
+
 def test_run_output_is_worded_for_the_kind_of_task():
     from gcrl_ltl.commands.run_report import report, task_kind
 

@@ -37,6 +37,17 @@ def _names(mask: int, props: tuple[str, ...]) -> str:
     return " & ".join(p for i, p in enumerate(props) if mask >> i & 1)
 
 
+def danger_rule(plan: Any, blocks_exactly: bool) -> list[str]:
+    """A line saying how the agent keeps off the letters the plan avoids, where it has any
+    to avoid and blocks by its one-step label model (``LTLAgent.blocks_exactly``)."""
+    avoids = plan.hold_avoid or any(step.avoid or step.target_neg
+                                    for step in (*plan.prefix, *plan.cycle))
+    if not (blocks_exactly and avoids):
+        return []
+    return ["danger rule: the moves that enter an avoided letter are blocked (the agent's "
+            "one-step label model)"]
+
+
 def report(result: Any, seed: int) -> list[str]:
     """The lines printed after the plan: one per episode (the first :data:`SHOWN`)
     and a summary over all of them.
