@@ -80,6 +80,19 @@ def test_the_label_model_lets_a_free_move_past_a_danger_through():
     assert not bool(d.avoiding) and int(d.goal_action) == 1
 
 
+def test_a_random_walk_out_of_a_loop_still_enters_no_danger():
+    import jax
+
+    # the best move (1) is safe, 2 and 3 enter b: a draw over every move could take them
+    enters = ENTERS.at[1, 1].set(0.0).at[1, 2].set(0.99).at[1, 3].set(0.99)
+    v = jnp.asarray([0.95, 0.99])
+    for seed in range(20):
+        d = reach_avoid(Q_NOISY, v, jnp.int32(1), jnp.int32(0), jnp.int32(2), jnp.int32(0),
+                        0.9, jax.random.key(seed), temperature=1.0, explore=jnp.bool_(True),
+                        enters=enters)
+        assert int(d.goal_action) in (0, 1)
+
+
 def test_of_equally_good_moves_the_one_away_from_the_danger_is_taken():
     q = jnp.array([[0.94, 0.94, 0.80, 0.80],    # a: actions 0 and 1 equally near
                    [0.95, 0.85, 0.80, 0.80]])   # b: action 0 passes next to b

@@ -26,6 +26,12 @@ whose self-loop requires staying inside ``g`` (positive self-loop literals,
 e.g. ``FG a``) with no target to pursue moves toward ``g``. With nothing to
 pursue at all (a ``true`` target) the agent takes action 0.
 
+With a one-step label model (``enters``, :mod:`gcrl_ltl.goal_values.next_labels`) the
+blocked actions are exactly those that enter a danger at the next step, whatever σ, and
+of the moves about as good as the best the one with the lowest ``Q(s, g_k, a)`` is
+taken: thresholds on ``Q ≈ γ^steps`` cannot tell a move onto a danger from a move
+beside it when the learned Q errs by more than ``1 − γ``.
+
 *Holding* (App. G.3's "stay within", ``hold=True``): the agent is inside the
 stay region ``g`` of its plan's hold (``FG g``) and must remain there. The
 decision says ``holding``, so that an env that can hold still does so
@@ -175,6 +181,8 @@ def reach_avoid(
         danger_of = jnp.max(jnp.where(exact[:, None], enters, 0.0), axis=0)
         blocked_actions = danger_of >= 0.5
         avoiding = blocked_actions[jnp.argmax(ranked)]  # fires where the free move enters
+        if explore is not None:  # a random walk out of a loop still enters no danger
+            avoiding = avoiding | (explore & blocked_actions.any())
         dangerous, safe = jnp.argmax(danger_of), jnp.argmin(danger_of)
     else:
         dangerous = jnp.argmax(q[k])
