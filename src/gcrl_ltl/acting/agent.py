@@ -174,6 +174,20 @@ class LTLAgent:
         checkpoint has one), instead of Fig. 5's thresholds on Q."""
         return self.setup.action_scores == "q" and next_labels.PARAMS_KEY in self.params
 
+    @property
+    def turn_temperature(self) -> float:
+        """Randomness of the turn where the danger rule fires: none with the label model,
+        which leaves no loop for a random turn to break (the memory orders the moves)."""
+        return 0.0 if self.blocks_exactly else self.setup.avoid_temperature
+
+    def entering(self, obs: jax.Array) -> jax.Array | None:
+        """``P(g ∈ L(s') | s, a)`` by the label model, ``obs [N, O] -> [N, P, A]``, for the
+        danger rule's ``enters``; None without one (Fig. 5's rule on Q)."""
+        if not self.blocks_exactly:
+            return None
+        return next_labels.probabilities(self.params[next_labels.PARAMS_KEY], obs,
+                                         len(self.props), self.activation)
+
     def without_label_model(self) -> LTLAgent:
         """The same agent with Fig. 5's danger rule (thresholds on Q) in place of the
         one-step label model (an ablation; the other parameters are shared)."""
@@ -252,7 +266,6 @@ class LTLAgent:
         if length in self._chunks:
             return self._chunks[length]
         env, setup = self.env, self.setup
-        temperature = 0.0 if self.blocks_exactly else setup.avoid_temperature
 
         def body(carry, key):
             state, ptr, plans, sigma = carry
@@ -263,15 +276,11 @@ class LTLAgent:
                                 self.activation)
             pos, neg, avoid, stay = plan_arrays.current(plans, ptr)
             keys = jax.random.split(key, ptr.shape[0])
-            # the danger rule as in tracked execution: the label model where there is one
-            enters = (next_labels.probabilities(self.params[next_labels.PARAMS_KEY], state.obs,
-                                                q.shape[-2], self.activation)
-                      if self.blocks_exactly else None)
-            decision = jax.vmap(
-                functools.partial(reach_avoid, temperature=temperature,
+            decision = jax.vmap(  # the danger rule as in tracked execution
+                functools.partial(reach_avoid, temperature=self.turn_temperature,
                                   danger_from_q=setup.action_scores == "q"),
                 in_axes=(0, 0, 0, 0, 0, 0, None, 0))(q, v, pos, neg, avoid, stay, sigma, keys,
-                                                     enters=enters)
+                                                     enters=self.entering(state.obs))
             out = (labels, jax.vmap(setup.position)(state), ptr)
             state = jax.vmap(setup.act)(state, decision)
             return (state, ptr, plans, sigma), out

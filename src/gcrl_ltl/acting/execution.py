@@ -37,7 +37,6 @@ import numpy as np
 
 from gcrl_ltl.acting import holding, plan_arrays
 from gcrl_ltl.acting.reach_avoid import reach_avoid
-from gcrl_ltl.goal_values import next_labels
 from gcrl_ltl.goal_values.values import value_all_goals
 from planner.errors import NoExecutablePlanError
 from planner.planning.conjunctions import planner_for
@@ -206,10 +205,7 @@ def make_segment(agent: Any, timeout: int, exclusive: bool):
     act = holding.acting(setup)
     q_scores = setup.action_scores == "q"
     relative = setup.gamma ** -TARGET_LEAD if q_scores and TARGET_LEAD is not None else None
-    label_model = agent.params[next_labels.PARAMS_KEY] if agent.blocks_exactly else None
-    # blocking by the label model leaves no loop for a random turn to break (the memory
-    # orders the moves): the turn is the best move that enters no danger
-    turn_temperature = 0.0 if agent.blocks_exactly else setup.avoid_temperature
+    turn_temperature = agent.turn_temperature
 
     def rule(q, v, pos, neg, avoid, stay, sigma, rng, hold, explore, tried, enters):
         temperature = jnp.where(explore, ESCAPE_TEMPERATURE, jnp.float32(turn_temperature))
@@ -233,10 +229,9 @@ def make_segment(agent: Any, timeout: int, exclusive: bool):
         # the position is the state (Q-scored moves: a robot at rest repeats its position)
         tried = (tried_here(c.seen_xy, c.seen_action, c.xy[c.t], q.shape[-1]) if q_scores
                  else None)
-        enters = (None if label_model is None else next_labels.probabilities(
-            label_model, c.state.obs, q.shape[-2], agent.activation))
         decision = jax.vmap(rule, in_axes=(0, 0, 0, 0, 0, 0, None, 0, 0, 0, 0, 0))(
-            q, v, pos, neg, avoid, stay, sigma, keys, hold, explore, tried, enters)
+            q, v, pos, neg, avoid, stay, sigma, keys, hold, explore, tried,
+            agent.entering(c.state.obs))
         prev = c.xy[jnp.maximum(c.t - 1, 0)]
         value = jax.vmap(holding.region_value)(v, pos)
         state = jax.vmap(act)(c.state, decision, decision.holding, prev,

@@ -27,7 +27,7 @@ import os
 import tempfile
 import zipfile
 import zlib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
@@ -277,6 +277,12 @@ def load_checkpoint(path: str | os.PathLike, env: Any = None) -> Checkpoint:
     if env is not None:
         check_compatible(ckpt.metadata, env, ckpt.goal_vectors)
     return ckpt
+
+
+def layer_widths(layers: Sequence[Mapping[str, Any]]) -> list[int]:
+    """An MLP's widths from its layers ``[{"w": [in, out], "b"}, ...]``: input, hidden..., output
+    (the checkpoint metadata's ``networks`` entries)."""
+    return [int(layer["w"].shape[0]) for layer in layers] + [int(layers[-1]["w"].shape[1])]
 
 
 def env_metadata(env: Any) -> dict[str, Any]:

@@ -497,8 +497,7 @@ def train_goal_conditioned(
         **ck.env_metadata(env),
         "discrete": cfg.env.discrete,
         "activation": C.learner(cfg).activation,
-        "networks": {k: [int(layer["w"].shape[0]) for layer in v] + [int(v[-1]["w"].shape[1])]
-                     for k, v in params.items()},
+        "networks": {k: ck.layer_widths(v) for k, v in params.items()},
         "config": C.to_dict(cfg),
         "goal_value_input": cfg.goal_value.spec.to_dict(),
         "training": {
