@@ -147,3 +147,17 @@ def test_the_refit_refuses_an_agent_that_would_not_use_it(capsys):
         NL.main(["zones", "--evaluate-only"])
     assert e.value.code == 2
     assert "score discrete actions of the env itself by Q" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args, message", [
+    (["letters", "updates=-1"], "next_labels.updates = -1: must be > 0"),
+    (["letters", "updates=abc"], "expected an integer"),
+    (["letters", "nosuch=1"], "has no field 'nosuch'"),
+    (["no-such-agent"], "no checkpoint 'no-such-agent'"),
+    (["letters", "--out", "/proc/no/such/dir"], "--out = '/proc/no/such/dir': cannot write"),
+])
+def test_the_refit_cli_answers_bad_input_in_one_line(args, message, capsys):
+    with pytest.raises(SystemExit) as e:
+        NL.main(args)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert e.value.code == 2 and message in err[-1] and "Traceback" not in "".join(err)

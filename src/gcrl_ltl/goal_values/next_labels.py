@@ -196,6 +196,7 @@ def refit(name: str, cfg: NextLabelConfig, command: str = "") -> tuple[dict, dic
     """Fit the label model of the checkpoint ``name`` (its other parameters kept bit for
     bit). Returns ``(params, metadata)`` of the updated checkpoint."""
     from gcrl_ltl.acting import agent_envs
+    from gcrl_ltl.training import checkpoint as ck
     from gcrl_ltl.training.train import versions
 
     ckpt, setup = agent_envs.load(name, layout_split=FIT_SPLIT)
@@ -204,8 +205,7 @@ def refit(name: str, cfg: NextLabelConfig, command: str = "") -> tuple[dict, dic
     activation = meta.get("activation", "relu")
     layers, record = fit_next_labels(setup.env, cfg, activation, held.env)
     params = {**ckpt.params, PARAMS_KEY: layers}
-    meta["networks"] = {**meta.get("networks", {}), PARAMS_KEY: [
-        int(layer["w"].shape[0]) for layer in layers] + [int(layers[-1]["w"].shape[1])]}
+    meta["networks"] = {**meta.get("networks", {}), PARAMS_KEY: ck.layer_widths(layers)}
     meta["training"] = {**meta.get("training", {}), "next_labels": {
         **record, "command": command, "layout_split": FIT_SPLIT,
         "check_layout_split": EVAL_SPLIT,
@@ -219,6 +219,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     from gcrl_ltl.acting import agent_envs
     from gcrl_ltl.training import checkpoint as ck
     from gcrl_ltl.training import config as C
+    from gcrl_ltl.training import validation as V
 
     p = argparse.ArgumentParser(prog="python -m gcrl_ltl.goal_values.next_labels",
                                 description=__doc__,
@@ -229,17 +230,22 @@ def main(argv: Sequence[str] | None = None) -> None:
     p.add_argument("--evaluate-only", action="store_true",
                    help="only measure the checkpoint's label model (validation layouts)")
     args = p.parse_args(argv)
-    path = agent_envs.resolve(args.agent)
-    meta = ck.read_metadata(path)
-    preset = C.get_preset(C.default_preset(meta["env_name"]), meta["env_name"])
+    try:  # a bad name, file, setting or --out: one line, before any work
+        path = agent_envs.resolve(args.agent)
+        meta = ck.read_metadata(path)
+        preset = C.get_preset(C.default_preset(meta["env_name"]), meta["env_name"])
+        cfg = C.validate(C.apply_overrides(preset, [f"next_labels.{o}"
+                                                    for o in args.overrides])).next_labels
+        if args.out and not args.evaluate_only:
+            V.check_writable_dir("--out", args.out)
+    except (FileNotFoundError, ValueError, KeyError, TypeError) as e:
+        p.error(str(e).strip('"'))
     trained = C.replace(preset, **{"env.discrete": bool(meta.get("discrete", False)),
                                    "env.primitives": meta.get("config", {}).get(
                                        "env", {}).get("primitives")})
     if not applies(meta["env_name"], trained.env):
         p.error(f"{args.agent}: the label model is for agents that score discrete actions "
                 f"of the env itself by Q (LetterWorld); {meta['env_name']} agents do not")
-    cfg = C.validate(C.apply_overrides(preset, [f"next_labels.{o}" for o in args.overrides]))
-    cfg = cfg.next_labels
     if args.evaluate_only:
         ckpt, held = agent_envs.load(args.agent, layout_split=EVAL_SPLIT)
         if PARAMS_KEY not in ckpt.params:

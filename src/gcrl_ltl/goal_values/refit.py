@@ -117,9 +117,8 @@ def refit(name: str, gv_cfg: GoalValueConfig, progress: bool = True,
                                   eval_episodes, eval_seed), "layout_split": EVAL_SPLIT}
     meta["config"] = {**meta.get("config", {}), "goal_value": C.to_dict(gv_cfg)}
     meta["goal_value_input"] = gv_cfg.spec.to_dict()
-    meta["networks"] = {**meta.get("networks", {}), "goal_value": [
-        int(layer["w"].shape[0]) for layer in params["goal_value"]]
-        + [int(params["goal_value"][-1]["w"].shape[1])]}
+    meta["networks"] = {**meta.get("networks", {}),
+                        "goal_value": ck.layer_widths(params["goal_value"])}
     meta["evaluation"] = {**meta.get("evaluation", {}), "goal_value": report}
     from gcrl_ltl.training.train import versions
 
@@ -147,9 +146,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     p.add_argument("--evaluate-only", action="store_true",
                    help="only measure the checkpoint's 𝒱 (validation layouts); writes nothing")
     args = p.parse_args(argv)
-    path = agent_envs.resolve(args.agent)
-    env_name = ck.read_metadata(path)["env_name"]
-    gv_cfg = goal_value_config(args.preset or env_name, args.overrides)
+    try:  # a bad name, file or setting: one line, before any work
+        path = agent_envs.resolve(args.agent)
+        env_name = ck.read_metadata(path)["env_name"]
+        gv_cfg = goal_value_config(args.preset or env_name, args.overrides)
+    except (FileNotFoundError, ValueError, KeyError, TypeError) as e:
+        p.error(str(e).strip('"'))
     if args.evaluate_only:
         print(_summary(evaluate(args.agent, gv_cfg, args.eval_episodes)))
         return
