@@ -131,6 +131,10 @@ class EnvSpec:
         (`envs_mjx.layout_splits`): training draws "train" layouts and the agent
         is evaluated on held-out "test" layouts unless told otherwise. False for
         envs with one fixed layout (Ant-16rooms).
+      proposition_sensors: `obs[..., O'] -> float[..., P, S]`, what belongs to each
+        proposition in an observation (ZoneEnv: the robot's sensors and that colour's
+        lidar), for the label model's one network over all propositions
+        (`next_labels.per_proposition`); None: only the whole observation.
     """
 
     name: str
@@ -144,6 +148,7 @@ class EnvSpec:
     draw: str
     skills: SkillSpec | None = None
     layout_splits: bool = False
+    proposition_sensors: Callable[[Any], Any] | None = None
 
     @property
     def default_preset(self) -> str:

@@ -590,6 +590,17 @@ def zone_skill_sensors(obs: jax.Array) -> jax.Array:
     return obs[..., :SENSOR_SIZE]
 
 
+def zone_proposition_sensors(obs: jax.Array) -> jax.Array:
+    """What belongs to each colour, ``float32[..., 4, 12 + bins]`` of ``obs[..., 12 + 4 ·
+    bins]`` (the base observation, any lidar resolution): the robot sensors and that
+    colour's lidar."""
+    lidar = obs[..., SENSOR_SIZE:]
+    lidar = lidar.reshape(*lidar.shape[:-1], len(PROPOSITIONS), -1)
+    robot = jnp.broadcast_to(obs[..., None, :SENSOR_SIZE],
+                             (*lidar.shape[:-1], SENSOR_SIZE))
+    return jnp.concatenate([robot, lidar], axis=-1)
+
+
 def zone_skill_position(state: State) -> jax.Array:
     """``float[2]``: the robot's (x, y), whose velocity the skills are rewarded for."""
     return state.pipeline_state.qpos[:2]
@@ -658,6 +669,15 @@ def _zones_preset(hidden: tuple[int, ...]) -> dict:
         "goal_value.samples_per_round": 32768, "goal_value.epochs": 4,
         "goal_value.minibatch_size": 512, "goal_value.states_per_leg": 4,
         "goal_value.j0_fraction": 0.5, "goal_value.seed": 1,
+        # the danger rule's label model: what each primitive enters within 1-16 steps
+        # (the robot's momentum), from walks that keep their primitive (p 0.92) and chase
+        # goals with the agent's policy on up to all of their steps; one network for every
+        # colour, on the robot's sensors and that colour's lidar
+        "next_labels.horizons": (1, 2, 4, 8, 16), "next_labels.every": 10,
+        "next_labels.num_envs": 2048, "next_labels.length": 300,
+        "next_labels.keep_action": 0.92, "next_labels.toward_goals": 1.0,
+        "next_labels.hidden": (256, 256), "next_labels.updates": 6000,
+        "next_labels.minibatch_size": 2048, "next_labels.per_proposition": True,
         "checkpoint_every": 20,
     }
 
@@ -712,5 +732,6 @@ SPEC = EnvSpec(
     layout=_layout,
     draw="gcrl_ltl.rendering.plotting:draw_zones",
     skills=ZONE_SKILLS,
+    proposition_sensors=zone_proposition_sensors,
 )
 """ZoneEnv for the rest of the project (`envs_mjx.spec`)."""

@@ -204,17 +204,28 @@ def test_resuming_allows_the_sections_fitted_after_training():
 
 
 def test_pipeline_end_to_end_on_zones_over_the_primitives(tmp_path):
-    """The ZoneEnv pipeline (discrete primitive skills over a continuous env): its agent
-    scores actions by the policy, so no label model is fitted (fitting one stepped the
-    continuous env with integer actions)."""
+    """The ZoneEnv pipeline (discrete primitive skills over a continuous env): the label
+    model is fitted on the env the agent acts in (the primitives), one network for every
+    colour, with several horizons, and the loaded agent uses it."""
+    from gcrl_ltl.acting.agent import LTLAgent
+
     overrides = ["ppo.num_envs=8", "ppo.rollout_len=8", "ppo.total_steps=128",
                  "ppo.minibatches=2", "ppo.epochs=1", "ppo.policy_hidden=16",
                  "ppo.value_hidden=16", "ppo.q_hidden=16", "goal_value.hidden=16",
                  "goal_value.rounds=1", "goal_value.num_envs=8", "goal_value.length=40",
                  "goal_value.samples_per_round=128", "goal_value.epochs=1",
-                 "goal_value.minibatch_size=64", "eval.num_envs=8", "env.episode_length=40"]
+                 "goal_value.minibatch_size=64", "eval.num_envs=8", "env.episode_length=40",
+                 "next_labels.num_envs=4", "next_labels.length=20", "next_labels.every=10",
+                 "next_labels.horizons=1,4", "next_labels.updates=5",
+                 "next_labels.minibatch_size=16", "next_labels.hidden=16"]
     path = train_goal_conditioned("zones", preset="zones_cpu", overrides=overrides,
                                   out_dir=tmp_path, progress=False)
     ckpt = ck.load_checkpoint(path)
-    assert set(ckpt.params) == {"policy", "value", "q", "goal_value"}
-    assert "next_labels" not in ckpt.metadata["training"]
+    assert set(ckpt.params) == {"policy", "value", "q", "goal_value", "next_labels"}
+    # per colour: 12 robot sensors + 16 lidar bins in, 4 primitives x 2 horizons out
+    assert ckpt.metadata["networks"]["next_labels"] == [28, 16, 8]
+    assert ckpt.metadata["training"]["next_labels"]["check"]["pairs"] == 4 * 2 * 4
+    agent = LTLAgent.load(str(path))
+    assert agent.blocks_exactly and agent.setup.combines
+    state = agent._reset(jax.random.split(jax.random.key(0), 2))
+    assert agent.entering(state.obs).shape == (2, 4, 4, 2)

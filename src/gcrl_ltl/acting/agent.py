@@ -44,12 +44,11 @@ from gcrl_ltl.acting.reach_avoid import reach_avoid
 from gcrl_ltl.goal_values import next_labels
 from gcrl_ltl.goal_values.values import (
     GoalValueSpec,
+    action_scores_all_goals,
     goal_value_places,
     goal_value_table,
     has_places,
     planner_values,
-    policy_log_probs_all_goals,
-    q_all_goals,
     value_all_goals,
 )
 from planner._collect import few_full_collections
@@ -136,16 +135,20 @@ class LTLAgent:
         setup: the environment the agent acts in and its settings
             (:class:`gcrl_ltl.acting.agent_envs.AgentEnv`).
         params: ``{"policy", "value", "q", "goal_value"}`` network parameters, and
-            ``"next_labels"`` where the checkpoint has a one-step label model.
+            ``"next_labels"`` where the checkpoint has a label model.
         goal_vectors: ``[P, G]`` goal representation the networks were trained with.
         activation: hidden activation of the networks.
         goal_value_spec: what 𝒱 reads and where the first step's values come from
             (checkpoint metadata ``goal_value_input``; default the paper's 𝒱).
+        label_sensors: the per-proposition features the label model was fitted on
+            (:func:`gcrl_ltl.goal_values.next_labels.fitted_sensors`); None: the whole
+            observation.
     """
 
     def __init__(self, setup: agent_envs.AgentEnv, params: dict[str, Any],
                  goal_vectors: jax.Array, activation: str = "relu",
-                 goal_value_spec: GoalValueSpec | None = None) -> None:
+                 goal_value_spec: GoalValueSpec | None = None,
+                 label_sensors: Any = None) -> None:
         self.setup = setup
         self.env = setup.env
         self.props = tuple(self.env.propositions)
@@ -153,6 +156,7 @@ class LTLAgent:
         self.goal_vectors = jnp.asarray(goal_vectors)
         self.activation = activation
         self.goal_value_spec = goal_value_spec or GoalValueSpec()
+        self.label_sensors = label_sensors
         self._table = jax.jit(self._values_table)
         self._places = jax.jit(self._values_places)
         self._reset = jax.jit(jax.vmap(self.env.reset))  # one jit: compiled once per shape
@@ -165,14 +169,15 @@ class LTLAgent:
         ckpt, setup = agent_envs.load(name_or_path, **env_overrides)
         return cls(setup, ckpt.params, ckpt.goal_vectors,
                    ckpt.metadata.get("activation", "relu"),
-                   GoalValueSpec.from_dict(ckpt.metadata.get("goal_value_input")))
+                   GoalValueSpec.from_dict(ckpt.metadata.get("goal_value_input")),
+                   next_labels.fitted_sensors(ckpt.metadata))
 
     @property
     def blocks_exactly(self) -> bool:
-        """Whether the danger rule blocks the actions that enter a danger, by the
-        one-step label model (:mod:`gcrl_ltl.goal_values.next_labels`; Q-scored envs whose
-        checkpoint has one), instead of Fig. 5's thresholds on Q."""
-        return self.setup.action_scores == "q" and next_labels.PARAMS_KEY in self.params
+        """Whether the danger rule blocks the actions that enter a danger, by the label
+        model (:mod:`gcrl_ltl.goal_values.next_labels`, where the checkpoint has one),
+        instead of Fig. 5's thresholds on the action scores."""
+        return next_labels.PARAMS_KEY in self.params
 
     @property
     def turn_temperature(self) -> float:
@@ -181,16 +186,17 @@ class LTLAgent:
         return 0.0 if self.blocks_exactly else self.setup.avoid_temperature
 
     def entering(self, obs: jax.Array) -> jax.Array | None:
-        """``P(g ∈ L(s') | s, a)`` by the label model, ``obs [N, O] -> [N, P, A]``, for the
-        danger rule's ``enters``; None without one (Fig. 5's rule on Q)."""
+        """``P(g entered within h steps | s, a)`` by the label model, ``obs [N, O] ->
+        [N, P, A, K]``, for the danger rule's ``enters``; None without one (Fig. 5's rule)."""
         if not self.blocks_exactly:
             return None
         return next_labels.probabilities(self.params[next_labels.PARAMS_KEY], obs,
-                                         len(self.props), self.activation)
+                                         len(self.props), self.env.action_size,
+                                         self.activation, self.label_sensors)
 
     def without_label_model(self) -> LTLAgent:
-        """The same agent with Fig. 5's danger rule (thresholds on Q) in place of the
-        one-step label model (an ablation; the other parameters are shared)."""
+        """The same agent with Fig. 5's danger rule alone (thresholds on the action scores),
+        without the label model (an ablation; the other parameters are shared)."""
         params = {k: v for k, v in self.params.items() if k != next_labels.PARAMS_KEY}
         return type(self)(self.setup, params, self.goal_vectors, self.activation,
                           self.goal_value_spec)
@@ -205,10 +211,8 @@ class LTLAgent:
 
     def _action_scores(self, obs: jax.Array) -> jax.Array:
         """``[N, P, A]`` how good each action is for each goal: Q, or ``log π`` (see AgentEnv)."""
-        if self.setup.action_scores == "policy":
-            return policy_log_probs_all_goals(self.params["policy"], obs, self.goal_vectors,
-                                              self.activation)
-        return q_all_goals(self.params["q"], obs, self.goal_vectors, self.activation)
+        return action_scores_all_goals(self.params, obs, self.goal_vectors, self.activation,
+                                       self.setup.action_scores)
 
     def _values_table(self, obs: jax.Array) -> jax.Array:
         return goal_value_table(self.params["value"], self.params["goal_value"], obs,
@@ -278,7 +282,8 @@ class LTLAgent:
             keys = jax.random.split(key, ptr.shape[0])
             decision = jax.vmap(  # the danger rule as in tracked execution
                 functools.partial(reach_avoid, temperature=self.turn_temperature,
-                                  danger_from_q=setup.action_scores == "q"),
+                                  danger_from_q=setup.action_scores == "q",
+                                  shield=setup.combines),
                 in_axes=(0, 0, 0, 0, 0, 0, None, 0))(q, v, pos, neg, avoid, stay, sigma, keys,
                                                      enters=self.entering(state.obs))
             out = (labels, jax.vmap(setup.position)(state), ptr)

@@ -58,6 +58,9 @@ class AgentEnv:
         hold_approach: an agent over primitives brakes when fast and close on its way
             into a region it is to hold (:func:`gcrl_ltl.acting.holding.approach_brakes`);
             False: the behaviour before (braking only once inside).
+        combines: the env takes Fig. 5's combined action ``s + t`` of two primitives
+            when the danger rule fires (``Decision.combined``); a label model then
+            shields Fig. 5's rule instead of replacing it (``reach_avoid(shield=)``).
     """
 
     name: str
@@ -74,6 +77,7 @@ class AgentEnv:
     action_scores: str = "q"
     avoid_temperature: float = 0.0
     hold_approach: bool = True
+    combines: bool = False
 
 
 def drawing(spec: EnvSpec) -> Callable[..., str]:
@@ -111,12 +115,13 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
                                                  settings.primitive_temperature)
     else:
         env = base
-    act = _acting(env, combine=bool(primitives) and settings.combine_when_avoiding)
+    combines = bool(primitives) and settings.combine_when_avoiding
+    act = _acting(env, combine=combines)
     return AgentEnv(name=name, env=env, sigma=settings.sigma, gamma=float(gamma),
                     timeout=int(timeout), exclusive=settings.exclusive,
                     position=spec.position, act=act, layout=spec.layout, draw=drawing(spec),
                     omega=settings.omega, action_scores=settings.action_scores,
-                    avoid_temperature=settings.avoid_temperature)
+                    avoid_temperature=settings.avoid_temperature, combines=combines)
 
 
 def _acting(env: Any, combine: bool) -> Callable[[Any, Decision], Any]:
@@ -127,7 +132,7 @@ def _acting(env: Any, combine: bool) -> Callable[[Any, Decision], Any]:
     def act(state, d: Decision):
         single = env.primitive_actions(state.obs)[d.goal_action]
         both = env.combined_action(state.obs, d.safe_action, d.goal_action)
-        return env.step_continuous(state, jnp.where(d.avoiding, both, single))
+        return env.step_continuous(state, jnp.where(d.combined, both, single))
 
     return act
 

@@ -211,7 +211,8 @@ def make_segment(agent: Any, timeout: int, exclusive: bool):
         temperature = jnp.where(explore, ESCAPE_TEMPERATURE, jnp.float32(turn_temperature))
         return reach_avoid(q, v, pos, neg, avoid, stay, sigma, rng, temperature=temperature,
                            danger_from_q=q_scores, hold=hold, explore=explore,
-                           relative=relative, tried=tried, enters=enters)
+                           relative=relative, tried=tried, enters=enters,
+                           shield=setup.combines)
 
     def step(c: Segment, plans, tabs, tracked, relaxable, sigma, key) -> Segment:
         letter = plan_arrays.letter_mask(c.labels[c.t])

@@ -146,10 +146,9 @@ def acting(setup: Any) -> Callable[..., Any]:
     env = setup.env
     if not (hasattr(env, "primitive_actions") and hasattr(env, "step_continuous")):
         return lambda state, d, hold, prev, approach, value: setup.act(state, d)
-    import envs_mjx
     from gcrl_ltl.training.primitives import command_axis
 
-    combine = bool(envs_mjx.spec(setup.name).agent.combine_when_avoiding)
+    combine = bool(getattr(setup, "combines", False))
     axes = command_axis(jnp.asarray(env.commands))  # [A, 2]
 
     pre_brake = bool(getattr(setup, "hold_approach", True))
@@ -159,7 +158,7 @@ def acting(setup: Any) -> Callable[..., Any]:
         single = acts[d.goal_action]
         normal = single
         if combine:
-            normal = jnp.where(d.avoiding,
+            normal = jnp.where(d.combined,
                                env.combined_action(state.obs, d.safe_action, d.goal_action),
                                single)
         velocity = setup.position(state) - prev

@@ -26,11 +26,13 @@ whose self-loop requires staying inside ``g`` (positive self-loop literals,
 e.g. ``FG a``) with no target to pursue moves toward ``g``. With nothing to
 pursue at all (a ``true`` target) the agent takes action 0.
 
-With a one-step label model (``enters``, :mod:`gcrl_ltl.goal_values.next_labels`) the
-blocked actions are exactly those that enter a danger at the next step, whatever σ, and
-of the moves about as good as the best the one with the lowest ``Q(s, g_k, a)`` is
-taken: thresholds on ``Q ≈ γ^steps`` cannot tell a move onto a danger from a move
-beside it when the learned Q errs by more than ``1 − γ``.
+With a label model (``enters``, :mod:`gcrl_ltl.goal_values.next_labels`) the blocked
+actions are exactly those that enter a danger before the target (within each of the
+model's horizons, a danger entered and the target not), whatever σ; of the moves about
+as good as the best the one with the lowest ``Q(s, g_k, a)`` is taken, and the env
+steps the blocked goal action alone (no "s + t"): thresholds on ``Q ≈ γ^steps`` cannot
+tell a move onto a danger from a move beside it when the learned Q errs by more than
+``1 − γ``, and on a robot with momentum the danger shows only over several steps.
 
 *Holding* (App. G.3's "stay within", ``hold=True``): the agent is inside the
 stay region ``g`` of its plan's hold (``FG g``) and must remain there. The
@@ -57,12 +59,16 @@ class Decision(NamedTuple):
         safe_action: int32 ``s``, the action that moves away from the danger.
         avoiding: bool, True when the danger rule fired (``V(s, g_k) ≥ σ``).
         holding: bool, the agent holds inside its stay region (``hold``).
+        combined: bool, an env that can should take Fig. 5's combined action ``s + t``
+            (the danger rule fired and blocks by thresholds; with a label model the
+            blocked goal action alone avoids the danger).
     """
 
     goal_action: jax.Array
     safe_action: jax.Array
     avoiding: jax.Array
     holding: jax.Array | bool = False
+    combined: jax.Array | bool = False
 
 
 def mask_to_bool(mask: jax.Array, num_props: int) -> jax.Array:
@@ -94,6 +100,7 @@ def reach_avoid(
     relative: float | None = None,
     tried: jax.Array | None = None,
     enters: jax.Array | None = None,
+    shield: bool = False,
 ) -> Decision:
     """Fig. 5 for one state.
 
@@ -133,12 +140,18 @@ def reach_avoid(
             memoryless rule that takes the same action in the same state again is in
             a loop (a blocked goal action and the way back alternating). Only for targets
             with positive literals; None: no memory.
-        enters: ``[P, A]`` probability that action ``a`` leads into ``g`` at the next
-            step (:mod:`gcrl_ltl.goal_values.next_labels`, discrete envs). Given, the
-            danger rule blocks exactly the actions that enter a danger (probability ≥ ½;
-            ``relative`` and σ's blocking are not used; the target's negative literals
-            count at any distance) and fires where the free goal action would enter
-            one; a move next to a danger stays allowed.
+        enters: ``[P, A, K]`` (or ``[P, A]``, one horizon) probability that action ``a``
+            enters ``g`` within each of ``K`` increasing horizons
+            (:mod:`gcrl_ltl.goal_values.next_labels`). Given, the danger rule blocks
+            exactly the actions that enter a danger before the target (at some horizon
+            a danger with probability ≥ ½ and the target below ½; ``relative`` and σ's
+            blocking are not used; the target's negative literals count at any
+            distance) and fires where the free goal action would; a move past a danger
+            stays allowed.
+        shield: with ``enters``, keep Fig. 5's rule (σ, ``s + t``) and block besides
+            what the model sees entering a danger (where the model blocks the free
+            goal action, the blocked goal action alone is taken); False: the model
+            replaces Fig. 5's blocking.
 
     Returns:
         The :class:`Decision`.
@@ -177,23 +190,35 @@ def reach_avoid(
     k = jnp.argmax(danger_v)
     avoiding = danger_v[k] >= sigma
 
-    if enters is not None:  # the one-step label model: block what enters a danger
-        danger_of = jnp.max(jnp.where(exact[:, None], enters, 0.0), axis=0)
-        blocked_actions = danger_of >= 0.5
-        avoiding = blocked_actions[jnp.argmax(ranked)]  # fires where the free move enters
+    # Fig. 5's thresholds: d, s and the blocked actions
+    fig5_dangerous = jnp.argmax(q[k])
+    fig5_safe = jnp.argmin(q[k])
+    # Besides d, block every action whose own Q towards any danger within reach is ≥ σ
+    # (a second copy of the danger next to the agent); never fires for log-π scores.
+    close = danger_set & (v_danger >= sigma)
+    toward = (relative * q >= score[None, :]) if relative else jnp.ones_like(q, bool)
+    into = jnp.any(close[:, None] & (q >= sigma) & toward, axis=0)
+    fig5_blocked = ((jnp.arange(num_actions) == fig5_dangerous) & toward[k]) | into
+    combined = avoiding  # Fig. 5's "s + t" for envs that combine actions
+    dangerous, safe, blocked_actions = fig5_dangerous, fig5_safe, fig5_blocked
+    danger_of = jnp.max(jnp.where(close[:, None], q, -big), axis=0)
+    if enters is not None:  # the label model: block what enters a danger before the target
+        within = enters if enters.ndim == 3 else enters[..., None]  # [P, A, K]
+        danger_by = jnp.max(jnp.where(exact[:, None, None], within, 0.0), axis=0)  # [A, K]
+        target_by = jnp.where(has_pos, jnp.min(jnp.where(pos[:, None, None], within, 1.0),
+                                                axis=0), 0.0)
+        enters_danger = ((danger_by >= 0.5) & (target_by < 0.5)).any(axis=-1)
+        danger_of = danger_by.mean(axis=-1)  # the sooner and likelier, the worse
+        free_enters = enters_danger[jnp.argmax(ranked)]  # the free move would enter one
         if explore is not None:  # a random walk out of a loop still enters no danger
-            avoiding = avoiding | (explore & blocked_actions.any())
-        dangerous, safe = jnp.argmax(danger_of), jnp.argmin(danger_of)
-    else:
-        dangerous = jnp.argmax(q[k])
-        safe = jnp.argmin(q[k])
-        # Besides d, block every action whose own Q towards any danger within reach is ≥ σ
-        # (a second copy of the danger next to the agent); never fires for log-π scores.
-        close = danger_set & (v_danger >= sigma)
-        toward = (relative * q >= score[None, :]) if relative else jnp.ones_like(q, bool)
-        into = jnp.any(close[:, None] & (q >= sigma) & toward, axis=0)
-        blocked_actions = ((jnp.arange(num_actions) == dangerous) & toward[k]) | into
-        danger_of = jnp.max(jnp.where(close[:, None], q, -big), axis=0)
+            free_enters = free_enters | (explore & enters_danger.any())
+        if shield:  # Fig. 5 as without the model, and what the model sees entering blocked
+            blocked_actions = fig5_blocked | enters_danger
+            avoiding = avoiding | free_enters
+            combined = combined & ~free_enters
+        else:  # the model alone decides
+            blocked_actions, avoiding, combined = enters_danger, free_enters, False
+            dangerous, safe = jnp.argmax(danger_of), jnp.argmin(danger_of)
     # Everything blocked (dangers on several sides): only the least dangerous moves remain.
     least = (danger_of > jnp.min(danger_of)) | (jnp.arange(num_actions) == dangerous)
     least = jnp.where(least.all(), jnp.arange(num_actions) == dangerous, least)
@@ -217,4 +242,5 @@ def reach_avoid(
     holding = jnp.asarray(hold) & stay_b.any()
     goal_action = jnp.where(avoiding, around,
                             jnp.where(holding, jnp.argmax(stay_score), free))
-    return Decision(goal_action.astype(jnp.int32), safe.astype(jnp.int32), avoiding, holding)
+    return Decision(goal_action.astype(jnp.int32), safe.astype(jnp.int32), avoiding, holding,
+                    jnp.asarray(combined))

@@ -107,6 +107,16 @@ def policy_log_probs_all_goals(
     return jax.nn.log_softmax(apply_all_goals(policy_params, base_obs, goal_vectors, activation))
 
 
+def action_scores_all_goals(params: dict, base_obs: jax.Array, goal_vectors: jax.Array,
+                            activation: str = "relu", scores: str = "q") -> jax.Array:
+    """``[..., P, A]`` how good each action is for each goal: the Q head (``scores="q"``)
+    or ``log π(a | s, g)`` (``"policy"``), as the env's ``AgentSettings.action_scores``
+    says; ``params`` holds the agent's ``"q"`` and ``"policy"`` networks."""
+    if scores == "policy":
+        return policy_log_probs_all_goals(params["policy"], base_obs, goal_vectors, activation)
+    return q_all_goals(params["q"], base_obs, goal_vectors, activation)
+
+
 # ----------------------------------------------------------------------------- 𝒱
 
 INPUTS = ("concat", "letters_centred", "zones_geometry")

@@ -158,8 +158,12 @@ def _rules() -> dict[str, V.Rule]:
         "goal_value.hidden": V.widths(), "goal_value.j0_fraction": unit,
         "goal_value.rounds": V.at_least(0), "goal_value.seed": V.at_least(0),
         "next_labels.hidden": V.widths(), "next_labels.seed": V.at_least(0),
+        "next_labels.horizons": (lambda v: len(v) > 0 and all(int(h) > 0 for h in v)
+                                 and list(v) == sorted(set(v)),
+                                 "must be increasing positive step counts, e.g. 1,4,16"),
+        "next_labels.keep_action": unit, "next_labels.toward_goals": unit,
     })
-    for k in ("num_envs", "length", "updates", "minibatch_size", "lr"):
+    for k in ("num_envs", "length", "every", "updates", "minibatch_size", "lr"):
         rules[f"next_labels.{k}"] = pos
     for k in ("lr", "num_envs", "length", "samples_per_round", "epochs", "minibatch_size",
               "max_grad_norm"):

@@ -292,6 +292,20 @@ def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
+
+def _acting_setup(env_name: str, cfg: C.TrainConfig) -> Any:
+    """The agent's env (:func:`gcrl_ltl.acting.agent_envs.agent_env`: its primitives at the
+    acting temperature) on the training layouts."""
+    from gcrl_ltl.acting import agent_envs
+
+    config = dict(cfg.env.config)
+    split = ({"layout_split": config.get("layout_split", "train")}
+             if envs_mjx.spec(env_name).layout_splits else {})
+    return agent_envs.agent_env(env_name, config, gamma=C.learner(cfg).gamma,
+                                timeout=cfg.env.episode_length,
+                                primitives=cfg.env.primitives, **split)
+
+
 AFTER_TRAINING = ("goal_value.", "next_labels.")
 """Config sections fitted after the agent's updates: free to change on resume (and absent
 from training states saved before the label model existed)."""
@@ -476,10 +490,14 @@ def train_goal_conditioned(
                   "goal_value_losses": gv_log["losses"]}
         how = ("goal-conditioned PPO with a Q head (Alg. 1), then regression of the "
                "goal-value function on goal-chasing trajectories (Eq. 5)")
-        if cfg.next_labels.enabled and next_labels.applies(env_name, cfg.env):
-            base = envs_mjx.make(cfg.env.name, **dict(cfg.env.config))
+        if next_labels.applies(env_name, cfg.env, cfg.next_labels):
+            activation = C.learner(cfg).activation
+            acting_env = _acting_setup(env_name, cfg)  # the env the agent acts in
+            scores = next_labels.agent_scores(params, env.goal_vectors, activation,
+                                              acting_env.action_scores)
             params[next_labels.PARAMS_KEY], record = next_labels.fit_next_labels(
-                base, cfg.next_labels, C.learner(cfg).activation)
+                acting_env.env, cfg.next_labels, activation, scores=scores,
+                sensors=next_labels.model_sensors(env_name, cfg.next_labels))
             timing["next_labels"] = {**record, "check_layout_split": "training (fresh walks)"}
             how += ", and the one-step label model of the reach-avoid rule"
     if cfg.algorithm == "gcsl":  # Alg. 2 regresses the paper's 𝒱 (concatenated input)
