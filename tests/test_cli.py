@@ -189,6 +189,7 @@ def test_run_says_when_the_label_model_keeps_the_agent_off_a_letter():
         avoiding.prefix[0], avoid=2),))
     assert danger_rule(avoiding, True)[0].startswith("danger rule: the moves that enter")
     assert danger_rule(avoiding, False) == [] and danger_rule(_plan(), True) == []
+    assert "blocked besides" in danger_rule(avoiding, True, shields=True)[0]
 
 
 def test_run_output_is_worded_for_the_kind_of_task():

@@ -310,7 +310,8 @@ def configure_run(parser: argparse.ArgumentParser) -> Handler:
         except planner_errors() as e:
             raise CommandError(str(e)) from e
         print(result.plans[0].describe())
-        print("\n".join([*run_report.danger_rule(result.plans[0], agent.blocks_exactly),
+        print("\n".join([*run_report.danger_rule(result.plans[0], agent.blocks_exactly,
+                                                      agent.setup.combines),
                          *run_report.report(result, args.seed)]))
         if args.plot:
             print(f"picture: {_plot(agent, result, args.plot, args.formula)}")

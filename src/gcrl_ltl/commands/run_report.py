@@ -37,15 +37,19 @@ def _names(mask: int, props: tuple[str, ...]) -> str:
     return " & ".join(p for i, p in enumerate(props) if mask >> i & 1)
 
 
-def danger_rule(plan: Any, blocks_exactly: bool) -> list[str]:
-    """A line saying how the agent keeps off the letters the plan avoids, where it has any
-    to avoid and blocks by its one-step label model (``LTLAgent.blocks_exactly``)."""
+def danger_rule(plan: Any, blocks_exactly: bool, shields: bool = False) -> list[str]:
+    """A line saying how the agent keeps off the propositions the plan avoids, where it
+    has any to avoid and blocks by its label model (``LTLAgent.blocks_exactly``);
+    ``shields``: the model blocks besides Fig. 5's rule (``AgentEnv.combines``)."""
     avoids = plan.hold_avoid or any(step.avoid or step.target_neg
                                     for step in (*plan.prefix, *plan.cycle))
     if not (blocks_exactly and avoids):
         return []
-    return ["danger rule: the moves that enter an avoided letter are blocked (the agent's "
-            "one-step label model)"]
+    if shields:
+        return ["danger rule: Fig. 5's (σ), and the moves that the agent's label model sees "
+                "entering an avoided proposition before the target are blocked besides"]
+    return ["danger rule: the moves that enter an avoided proposition are blocked (the "
+            "agent's label model)"]
 
 
 def report(result: Any, seed: int) -> list[str]:
