@@ -124,6 +124,7 @@ def test_resume_may_extend_the_run_but_names_fields_that_change_the_result(tmp_p
     ("checkpoint_every=0", "checkpoint_every = 0: must be > 0"),
     ("env.config.nope=1", "env.config.nope: letters has no such setting"),
     ("env.name=zones", "chosen by the ENV argument"),
+    ("next_labels.per_proposition=true", "letters declares no proposition_sensors"),
 ])
 def test_bad_settings_are_refused_before_training(tmp_path, override, message):
     from gcrl_ltl.training.validation import ConfigError

@@ -454,6 +454,10 @@ def train_goal_conditioned(
         raise V.ConfigError(f"env.name = {cfg.env.name!r}: the environment is chosen by the "
                             f"ENV argument ({env_name}), not by an override")
     C.validate(cfg)
+    try:  # a per-proposition label model needs the env's features: say so before training
+        next_labels.model_sensors(env_name, cfg.next_labels)
+    except ValueError as e:
+        raise V.ConfigError(str(e)) from e
     name = name or env_name
     out = V.check_writable_dir("--out", out_dir)
     state_path = out / f"{name}.train"
