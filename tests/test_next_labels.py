@@ -241,6 +241,8 @@ def test_a_per_proposition_model_predicts_each_proposition_from_its_own_features
     (["letters", "nosuch=1"], "has no field 'nosuch'"),
     (["no-such-agent"], "no checkpoint 'no-such-agent'"),
     (["letters", "--out", "/proc/no/such/dir"], "--out = '/proc/no/such/dir': cannot write"),
+    (["letters", "per_proposition=true"], "letters declares no proposition_sensors"),
+    (["zones", "horizons=1,2", "--evaluate-only"], "measures the model as it was fitted"),
 ])
 def test_the_refit_cli_answers_bad_input_in_one_line(args, message, capsys):
     with pytest.raises(SystemExit) as e:

@@ -344,6 +344,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                                            else v for k, v in fitted.items()})
         cfg = C.validate(C.apply_overrides(preset, [f"next_labels.{o}"
                                                     for o in args.overrides])).next_labels
+        model_sensors(meta["env_name"], cfg)  # per_proposition needs the env's features
         if args.out and not args.evaluate_only:
             V.check_writable_dir("--out", args.out)
     except (FileNotFoundError, ValueError, KeyError, TypeError) as e:
@@ -355,6 +356,11 @@ def main(argv: Sequence[str] | None = None) -> None:
         p.error(f"{args.agent}: the label model is for agents with discrete actions, over "
                 f"primitive skills only with horizons above 1 step (next_labels.horizons="
                 f"{','.join(map(str, cfg.horizons))}; next_labels.enabled={cfg.enabled})")
+    shape = {"horizons": list(cfg.horizons), "per_proposition": cfg.per_proposition}
+    if args.evaluate_only and fitted and any(fitted.get(k) != v for k, v in shape.items()):
+        p.error(f"--evaluate-only measures the model as it was fitted: next_labels.horizons "
+                f"and per_proposition are the checkpoint's ({fitted.get('horizons')}, "
+                f"{fitted.get('per_proposition')})")
     if args.evaluate_only:
         ckpt, held = agent_envs.load(args.agent, layout_split=EVAL_SPLIT)
         if PARAMS_KEY not in ckpt.params:
