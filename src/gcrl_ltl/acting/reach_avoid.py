@@ -32,7 +32,10 @@ model's horizons, a danger entered and the target not), whatever σ; of the move
 as good as the best the one with the lowest ``Q(s, g_k, a)`` is taken, and the env
 steps the blocked goal action alone (no "s + t"): thresholds on ``Q ≈ γ^steps`` cannot
 tell a move onto a danger from a move beside it when the learned Q errs by more than
-``1 − γ``, and on a robot with momentum the danger shows only over several steps.
+``1 − γ``, and on a robot with momentum the danger shows only over several steps. With
+``shield`` (envs that combine actions) Fig. 5's rule stays as it is and the model's
+entering moves are blocked besides; where the free move would enter a danger, the
+blocked goal action is taken alone.
 
 *Holding* (App. G.3's "stay within", ``hold=True``): the agent is inside the
 stay region ``g`` of its plan's hold (``FG g``) and must remain there. The
@@ -144,10 +147,10 @@ def reach_avoid(
             enters ``g`` within each of ``K`` increasing horizons
             (:mod:`gcrl_ltl.goal_values.next_labels`). Given, the danger rule blocks
             exactly the actions that enter a danger before the target (at some horizon
-            a danger with probability ≥ ½ and the target below ½; ``relative`` and σ's
-            blocking are not used; the target's negative literals count at any
-            distance) and fires where the free goal action would; a move past a danger
-            stays allowed.
+            a danger with probability ≥ ½ and the target below ½; without ``shield``,
+            ``relative`` and σ's blocking are not used; the target's negative literals
+            count at any distance) and fires where the free goal action would; a move
+            past a danger stays allowed.
         shield: with ``enters``, keep Fig. 5's rule (σ, ``s + t``) and block besides
             what the model sees entering a danger (where the model blocks the free
             goal action, the blocked goal action alone is taken); False: the model

@@ -203,7 +203,8 @@ def fit(obs: jax.Array, labels: jax.Array, cfg: NextLabelConfig, activation: str
         ``(params, losses)``: the fitted layers and the mean loss of each tenth of the fit.
     """
     if sensors is not None:  # every (state, proposition) is one sample
-        inputs = sensors(obs).reshape(-1, sensors(obs[:1]).shape[-1])
+        features = sensors(obs)  # [N, P, S]
+        inputs = features.reshape(-1, features.shape[-1])
         targets = labels.reshape(inputs.shape[0], -1).astype(jnp.float32)
     else:
         inputs, targets = obs, labels.reshape(obs.shape[0], -1).astype(jnp.float32)
