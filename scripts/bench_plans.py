@@ -42,7 +42,8 @@ def main() -> None:
     parser.add_argument("--variants", nargs="+", default=list(DEFAULT_VARIANTS),
                         choices=(*VARIANTS, "all"), help="default: " + " ".join(DEFAULT_VARIANTS))
     parser.add_argument("--check-every", type=int,
-                        help="replan variant: steps between sub-goal checks (letters 1, zones 10)")
+                        help="replan: steps between sub-goal checks; periodic: between replans "
+                             "(letters 1, zones 10)")
     args = parser.parse_args()
     envs = ("letters", "zones") if args.env == "both" else (args.env,)
     variants = VARIANTS if "all" in args.variants else tuple(args.variants)

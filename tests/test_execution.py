@@ -149,3 +149,45 @@ def test_tracking_recovers_where_following_the_plan_fails(letters_agent):
     old = letters_agent.run_tasks(tasks, seed=1, timeout=75, execution="plan")
     new = letters_agent.run_tasks(tasks, seed=1, timeout=75)
     assert new.success_rate >= 0.95 and new.success_rate > old.success_rate + 0.05
+
+
+def _conj_choice_episodes(agent, indices, episodes=300, seed=0):
+    """Episodes ``indices`` of `scripts/bench_plans.py`'s LetterWorld ``conj`` family."""
+    import jax
+
+    from gcrl_ltl.evaluation import plan_bench
+
+    family = next(f for f in plan_bench.FAMILIES["letters"] if f.name == "conj")
+    state = jax.jit(jax.vmap(agent.env.reset))(
+        jax.random.split(jax.random.PRNGKey(seed), episodes))
+    rng = np.random.default_rng(seed)
+    tasks = [family.sample(rng, lay, len(agent.props))
+             for lay in plan_bench.layouts("letters", state)]
+    picked = jax.tree.map(lambda x: x[np.asarray(indices)], state)
+    return [tasks[i].formula(agent.props) for i in indices], picked, family.timeout
+
+
+def test_replanning_on_schedule_keeps_the_memory_that_breaks_loops(letters_agent):
+    # In these episodes replanning every step flips the next target between two cells;
+    # when each replan cleared the moves tried, the agent stepped between them until
+    # the timeout (success 0 of 3); planned once, all three succeed.
+    formulas, state, timeout = _conj_choice_episodes(letters_agent, [6, 110, 284])
+    once = letters_agent.run_tasks(formulas, timeout=timeout, initial_state=state)
+    every = letters_agent.run_tasks(formulas, timeout=timeout, initial_state=state,
+                                    replan_every=1)
+    assert once.success.all()
+    assert every.success.all(), every.steps
+
+
+def test_replan_on_progress_replans_only_on_progress(letters_agent):
+    # ``replan_every`` with ``replan_on_progress`` is how often progress is checked (as
+    # in plan-following execution), not a schedule for replanning every episode.
+    formulas, state, timeout = _conj_choice_episodes(letters_agent, list(range(24)))
+    by_step = letters_agent.run_tasks(formulas, timeout=timeout, initial_state=state,
+                                      replan_on_progress=True, replan_every=1)
+    by_progress = letters_agent.run_tasks(formulas, timeout=timeout, initial_state=state,
+                                          replan_on_progress=True)
+    np.testing.assert_array_equal(by_step.traces, by_progress.traces)
+    everything = letters_agent.run_tasks(formulas, timeout=timeout, initial_state=state,
+                                         replan_every=1)
+    assert not np.array_equal(everything.traces, by_progress.traces)

@@ -385,7 +385,9 @@ def rollout(agent: Any, formulas: Sequence[str], state: Any, *, timeout: int, si
         agent: the :class:`~gcrl_ltl.acting.agent.LTLAgent`.
         formulas: ``N`` tasks; state: the batched initial env state.
         timeout: steps ``T``; sigma: danger threshold σ.
-        replan_every: also replan every episode from its real state every h steps.
+        replan_every: also replan every episode from its real state every h steps
+            (with ``replan_on_progress``: only how often progress is checked, as
+            in plan-following execution; tracked segments stop on progress anyway).
         replan_on_progress: also replan an episode after each plan step it completes.
         random_path, rng: the ablation of App. F.3; key: the rollout's PRNG key.
         margin: the avoid margin (:func:`default_margin`).
@@ -439,7 +441,7 @@ def rollout(agent: Any, formulas: Sequence[str], state: Any, *, timeout: int, si
         relaxed |= np.asarray(carry.stuck)
         only = deviated | np.asarray(carry.stuck) | (np.asarray(carry.progress)
                                                     & replan_on_progress)
-        if replan_every and t % every == 0:
+        if replan_every and not replan_on_progress and t % every == 0:
             only = np.ones(n, bool)
         if not only.any():
             continue
@@ -463,11 +465,15 @@ def rollout(agent: Any, formulas: Sequence[str], state: Any, *, timeout: int, si
             else:
                 arrays = plan_arrays.replace_rows(arrays, idx, [plans[i] for i in idx],
                                                   [node_states[i] for i in idx])
-            new_plan = jnp.asarray(fresh)
+            # the memory of moves tried and of fruitless detours (already cleared by a
+            # step's progress) is cleared where the automaton left the plan or avoidance
+            # was given up; a replan on schedule keeps it, or a target that flips between
+            # two places from one replan to the next would loop between them for good
+            forget = jnp.asarray(fresh & (deviated | np.asarray(carry.stuck)))
             carry = carry._replace(
-                ptr=jnp.where(new_plan, 0, carry.ptr),
-                stalled=jnp.where(new_plan, 0, carry.stalled),
-                seen_action=jnp.where(new_plan[:, None], -1, carry.seen_action))
+                ptr=jnp.where(jnp.asarray(fresh), 0, carry.ptr),
+                stalled=jnp.where(forget, 0, carry.stalled),
+                seen_action=jnp.where(forget[:, None], -1, carry.seen_action))
             plan_starts = np.where(fresh, sources, plan_starts)
     traces = np.asarray(carry.labels).transpose(1, 0, 2)
     positions = np.asarray(carry.xy).transpose(1, 0, 2)

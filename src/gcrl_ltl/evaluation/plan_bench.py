@@ -21,6 +21,8 @@ bound on ZoneEnv. Variants (:data:`VARIANTS`), all on the same layouts and tasks
 * ``planned``: the agent as shipped (plans once, at the initial state);
 * ``replan``: replanning after every completed sub-goal with the values at the
   current state (``replan_on_progress``);
+* ``periodic``: replanning every episode every ``check_every`` steps from its current
+  state (``replan_every``, Sec. 3.2's replanning);
 * ``pairwise`` / ``pairwise_replan``: the same with pairwise values only, where the
   agent plans with places (:func:`gcrl_ltl.goal_values.values.has_places`): every leg seen from
   the instance nearest to the agent, not from where the previous leg ended;
@@ -55,7 +57,7 @@ from gcrl_ltl.evaluation.plan_oracle import (
 )
 from gcrl_ltl.goal_values.values import has_places
 
-VARIANTS = ("planned", "replan", "pairwise", "pairwise_replan", "first:critic",
+VARIANTS = ("planned", "replan", "periodic", "pairwise", "pairwise_replan", "first:critic",
             "first:goal_value", "const_gv", "fig5", "uniform", "random")
 """Planning variants, in the order they are run (module docstring)."""
 
@@ -215,6 +217,8 @@ def variant(base: LTLAgent, name: str, check_every: int) -> tuple[LTLAgent, dict
         return base, {}
     if name == "replan":
         return base, {"replan_on_progress": True, "replan_every": check_every}
+    if name == "periodic":
+        return base, {"replan_every": check_every}
     if name in ("pairwise", "pairwise_replan"):
         if not has_places(base.goal_value_spec):
             return None
