@@ -51,8 +51,8 @@ def variant(agent: LTLAgent, first_step: str | None = None, sigma: float | None 
         spec = dataclasses.replace(spec, first_step=first_step)
     if sigma is not None:
         settings["sigma"] = sigma
-    return LTLAgent(dataclasses.replace(agent.setup, **settings), agent.params,
-                    agent.goal_vectors, agent.activation, spec)
+    return agent.derived(setup=dataclasses.replace(agent.setup, **settings),
+                         goal_value_spec=spec)
 
 
 def implication_tasks(n: int, props: tuple[str, ...], seed: int) -> list[str]:

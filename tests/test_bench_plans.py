@@ -178,3 +178,26 @@ def test_replanning_after_each_subgoal_plans_the_rest_from_where_the_agent_is():
     assert len(once.plans[0].prefix) == 2          # reach a, then b
     assert again.plans[0].prefix == ()             # last replanned at b: nothing is left
     assert again.steps[0] <= once.steps[0]
+
+
+def test_every_variant_keeps_the_agents_label_model():
+    # ZoneEnv's label model reads each colour's own sensors: an agent rebuilt without
+    # them (the ablations, recording) fed it the whole observation and failed.
+    import dataclasses
+
+    from gcrl_ltl.acting.agent import LTLAgent
+    from gcrl_ltl.evaluation.plan_bench import VARIANTS, variant
+
+    agent = LTLAgent.load("zones")
+    obs = jax.vmap(agent.env.reset)(jax.random.split(jax.random.PRNGKey(0), 3)).obs
+    expected = np.asarray(agent.entering(obs))
+    assert agent.label_sensors is not None and expected.shape[:2] == (3, 4)
+    rebuilt = {name: made[0] for name in VARIANTS
+               if (made := variant(agent, name, 1)) is not None}
+    rebuilt["recording"] = agent.derived(setup=dataclasses.replace(agent.setup))
+    assert {"uniform", "const_gv", "fig5", "recording"} <= set(rebuilt)
+    for name, other in rebuilt.items():
+        if name == "fig5":
+            assert other.entering(obs) is None
+        else:
+            np.testing.assert_array_equal(np.asarray(other.entering(obs)), expected, name)

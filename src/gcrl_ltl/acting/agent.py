@@ -194,12 +194,20 @@ class LTLAgent:
                                          len(self.props), self.env.action_size,
                                          self.activation, self.label_sensors)
 
+    def derived(self, *, setup: agent_envs.AgentEnv | None = None,
+                params: dict[str, Any] | None = None,
+                goal_value_spec: GoalValueSpec | None = None) -> LTLAgent:
+        """The same agent with the given parts replaced (ablations, recording); the
+        rest, the label model's sensors included, is shared."""
+        return type(self)(setup or self.setup, self.params if params is None else params,
+                          self.goal_vectors, self.activation,
+                          goal_value_spec or self.goal_value_spec, self.label_sensors)
+
     def without_label_model(self) -> LTLAgent:
         """The same agent with Fig. 5's danger rule alone (thresholds on the action scores),
         without the label model (an ablation; the other parameters are shared)."""
-        params = {k: v for k, v in self.params.items() if k != next_labels.PARAMS_KEY}
-        return type(self)(self.setup, params, self.goal_vectors, self.activation,
-                          self.goal_value_spec)
+        return self.derived(params={k: v for k, v in self.params.items()
+                                    if k != next_labels.PARAMS_KEY})
 
     # ------------------------------------------------------------------ planning
     def planner(self, formula: str) -> Planner | ConjunctionPlanner:

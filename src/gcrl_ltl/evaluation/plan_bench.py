@@ -194,7 +194,8 @@ class _ConstantValues(LTLAgent):
 
     def __init__(self, base: LTLAgent, keep_first: bool) -> None:
         super().__init__(base.setup, base.params, base.goal_vectors, base.activation,
-                         dataclasses.replace(base.goal_value_spec, places=False))
+                         dataclasses.replace(base.goal_value_spec, places=False),
+                         base.label_sensors)
         self.keep_first = keep_first
 
     def _values_table(self, obs: jax.Array) -> jax.Array:
@@ -206,8 +207,8 @@ class _ConstantValues(LTLAgent):
 def _with_first_step(base: LTLAgent, first_step: str) -> LTLAgent | None:
     if base.goal_value_spec.input == "concat" and first_step == "goal_value":
         return None
-    spec = dataclasses.replace(base.goal_value_spec, first_step=first_step)
-    return LTLAgent(base.setup, base.params, base.goal_vectors, base.activation, spec)
+    return base.derived(goal_value_spec=dataclasses.replace(base.goal_value_spec,
+                                                            first_step=first_step))
 
 
 def variant(base: LTLAgent, name: str, check_every: int) -> tuple[LTLAgent, dict] | None:
@@ -222,8 +223,8 @@ def variant(base: LTLAgent, name: str, check_every: int) -> tuple[LTLAgent, dict
     if name in ("pairwise", "pairwise_replan"):
         if not has_places(base.goal_value_spec):
             return None
-        spec = dataclasses.replace(base.goal_value_spec, places=False)
-        agent = LTLAgent(base.setup, base.params, base.goal_vectors, base.activation, spec)
+        agent = base.derived(goal_value_spec=dataclasses.replace(base.goal_value_spec,
+                                                                 places=False))
         return agent, ({} if name == "pairwise" else
                        {"replan_on_progress": True, "replan_every": check_every})
     if name.startswith("first:"):

@@ -93,8 +93,7 @@ def record(agent: LTLAgent, formula: str, episodes: int = 1, seed: int = 0,
         setup = dataclasses.replace(
             setup, env=_CountingEnv(setup.env), act=_counting_act(setup.act),
             position=_recording_position(setup.position, sink))
-        recorder = LTLAgent(setup, agent.params, agent.goal_vectors, agent.activation,
-                            agent.goal_value_spec)
+        recorder = agent.derived(setup=setup)
     rounds, restore = _count_calls(recorder, "_table")  # one call per planning round
     try:
         result = recorder.run(formula, episodes=episodes, seed=seed, **run_kwargs)
