@@ -196,8 +196,10 @@ def test_every_variant_keeps_the_agents_label_model():
                if (made := variant(agent, name, 1)) is not None}
     rebuilt["recording"] = agent.derived(setup=dataclasses.replace(agent.setup))
     assert {"uniform", "const_gv", "fig5", "recording"} <= set(rebuilt)
+    rebuilt["uniform, fig5"] = rebuilt["uniform"].without_label_model()
+    assert rebuilt["uniform, fig5"].keep_first is False
     for name, other in rebuilt.items():
-        if name == "fig5":
+        if "fig5" in name:
             assert other.entering(obs) is None
         else:
             np.testing.assert_array_equal(np.asarray(other.entering(obs)), expected, name)

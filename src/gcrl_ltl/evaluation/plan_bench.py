@@ -198,6 +198,12 @@ class _ConstantValues(LTLAgent):
                          base.label_sensors)
         self.keep_first = keep_first
 
+    def derived(self, **parts: Any) -> LTLAgent:
+        """The ablation of :meth:`LTLAgent.derived` of the agent it was built from."""
+        plain = LTLAgent(self.setup, self.params, self.goal_vectors, self.activation,
+                         self.goal_value_spec, self.label_sensors)
+        return _ConstantValues(plain.derived(**parts), self.keep_first)
+
     def _values_table(self, obs: jax.Array) -> jax.Array:
         table = super()._values_table(obs)
         const = jnp.full_like(table, 0.5)
