@@ -24,6 +24,7 @@ import time
 import jax
 
 from gcrl_ltl.acting.agent import LTLAgent
+from gcrl_ltl.commands.cli import integer
 from gcrl_ltl.evaluation.plan_bench import FAMILIES, HEADER, VARIANTS, format_rows, run_family
 
 DEFAULT_EPISODES = {"letters": 300, "zones": 60}
@@ -41,7 +42,7 @@ def main() -> None:
     parser.add_argument("--families", nargs="+", help="subset of: or seq_or conj danger")
     parser.add_argument("--variants", nargs="+", default=list(DEFAULT_VARIANTS),
                         choices=(*VARIANTS, "all"), help="default: " + " ".join(DEFAULT_VARIANTS))
-    parser.add_argument("--check-every", type=int,
+    parser.add_argument("--check-every", type=integer(1),
                         help="replan: steps between sub-goal checks; periodic: between replans "
                              "(letters 1, zones 10)")
     args = parser.parse_args()

@@ -68,6 +68,13 @@ def test_replanning_and_random_paths_run(agent):
     assert replanned.success_rate >= 0.9 and random.success_rate >= 0.5
 
 
+@pytest.mark.parametrize("every", [0, -3, 2.5, True])
+def test_a_replan_schedule_below_one_step_is_refused(agent, every):
+    # 0 replanned never and a negative schedule never ended the rollout
+    with pytest.raises(ValueError, match="replan_every must be"):
+        agent.run("F a", episodes=2, timeout=5, replan_every=every)
+
+
 def test_replanning_every_step_keeps_the_progress(agent):
     # Each replan starts from the node the episode is at, also before the new
     # plan's first step is done (then it is where the plan started, not node 0).

@@ -368,6 +368,11 @@ class LTLAgent:
             raise ValueError("no episodes to run (formulas is empty)")
         if batch_size < 1:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        if replan_every is not None and (isinstance(replan_every, bool)
+                                         or int(replan_every) != replan_every
+                                         or replan_every < 1):
+            raise ValueError(f"replan_every must be a whole number of steps >= 1 (or None), "
+                             f"got {replan_every!r}")
         if execution not in ("tracked", "plan"):
             raise ValueError(f"execution must be 'tracked' or 'plan', got {execution!r}")
         if sigma is not None and not np.float32(sigma) > 0 or sigma is not None and sigma > 1:
