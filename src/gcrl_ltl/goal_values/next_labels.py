@@ -283,12 +283,16 @@ def agent_scores(params: dict[str, Any], goal_vectors: jax.Array, activation: st
     return lambda obs: action_scores_all_goals(params, obs, goals, activation, scores)
 
 
+def fitted_config(metadata: dict[str, Any]) -> dict[str, Any]:
+    """The config a checkpoint's label model was fitted with (its sidecar's
+    ``training.next_labels.config``); empty without one."""
+    return metadata.get("training", {}).get("next_labels", {}).get("config") or {}
+
+
 def fitted_sensors(metadata: dict[str, Any]) -> Any:
-    """The per-proposition features a checkpoint's label model was fitted on (its
-    sidecar's ``training.next_labels.config``), or None."""
-    fitted = metadata.get("training", {}).get("next_labels", {}).get("config", {})
-    return model_sensors(metadata["env_name"],
-                         NextLabelConfig(per_proposition=bool(fitted.get("per_proposition"))))
+    """The per-proposition features a checkpoint's label model was fitted on, or None."""
+    per_proposition = bool(fitted_config(metadata).get("per_proposition"))
+    return model_sensors(metadata["env_name"], NextLabelConfig(per_proposition=per_proposition))
 
 
 FIT_SPLIT, EVAL_SPLIT = "train", "validation"
@@ -339,7 +343,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         path = agent_envs.resolve(args.agent)
         meta = ck.read_metadata(path)
         preset = C.get_preset(C.default_preset(meta["env_name"]), meta["env_name"])
-        fitted = meta.get("training", {}).get("next_labels", {}).get("config")
+        fitted = fitted_config(meta)
         if args.evaluate_only and fitted:  # measure the model with the walks it was fit on
             preset = C.replace(preset, **{f"next_labels.{k}": tuple(v) if isinstance(v, list)
                                            else v for k, v in fitted.items()})

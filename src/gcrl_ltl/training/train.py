@@ -292,7 +292,6 @@ def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-
 def _acting_setup(env_name: str, cfg: C.TrainConfig) -> Any:
     """The agent's env (:func:`gcrl_ltl.acting.agent_envs.agent_env`: its primitives at the
     acting temperature) on the training layouts."""
@@ -503,7 +502,7 @@ def train_goal_conditioned(
                 acting_env.env, cfg.next_labels, activation, scores=scores,
                 sensors=next_labels.model_sensors(env_name, cfg.next_labels))
             timing["next_labels"] = {**record, "check_layout_split": "training (fresh walks)"}
-            how += ", and the one-step label model of the reach-avoid rule"
+            how += ", and the label model of the reach-avoid rule"
     if cfg.algorithm == "gcsl":  # Alg. 2 regresses the paper's 𝒱 (concatenated input)
         cfg = C.replace(cfg, **{"goal_value.input": "concat", "goal_value.head": "sigmoid",
                                 "goal_value.first_step": "critic"})
