@@ -159,3 +159,63 @@ def test_the_letters_agent_plans_from_the_instances_it_will_reach():
     assert [targets(p)[0] for p in plans] == ["b", "a"]
     assert all(r.success[0] for r in runs)
     assert runs[0].steps[0] == 5 and runs[1].steps[0] > 5
+
+
+ZONE_COLOURS = "jrwy"  # zone i of a ZoneEnv layout has colour ZONE_COLOURS[i // 2]
+
+
+def test_zones_places_are_the_zones_and_where_each_colour_is_reached():
+    import jax
+
+    import envs_mjx
+    from gcrl_ltl.goal_values.goal_value_inputs import zones_features, zones_places
+
+    env = envs_mjx.make("zones")
+    zones = np.array([[1.0, 0.0], [-2.0, 2.0], [1.0, 1.2], [-2.0, -2.0],
+                      [-2.0, -0.2], [-0.5, 2.2], [2.0, -1.5], [-0.2, -1.8]], np.float32)
+    state = env.reset_to(jax.random.PRNGKey(0), zones, jnp.zeros(2), jnp.float32(0.7))
+    feats, arrive, tie = (np.asarray(x) for x in zones_places(state.obs[None]))
+    assert feats.shape == (1, 9, 4, 28) and arrive.shape == tie.shape == (1, 9, 4)
+    # places 0..7 are the zones, nearer one of each colour first; 8 is the robot
+    near_first = np.array([0, 1, 2, 3, 4, 5, 7, 6])   # y: zone 7 is nearer than zone 6
+    where = np.concatenate([zones[near_first], np.zeros((1, 2))])
+    for m in range(9):
+        for c in range(4):
+            if m < 8 and m // 2 == c:
+                assert arrive[0, m, c] == tie[0, m, c] == m
+                continue
+            d = np.linalg.norm(where[2 * c:2 * c + 2] - where[m], axis=1)
+            assert arrive[0, m, c] == 2 * c + int(np.argmin(d)), (m, c)
+            want_tie = 2 * c + 1 - int(np.argmin(d)) if abs(d[0] - d[1]) < 0.25 else arrive[0, m, c]
+            assert tie[0, m, c] == want_tie, (m, c)
+    # from the robot the input is 𝒱(s, -1, g)'s
+    here = zones_features(jnp.broadcast_to(state.obs, (4, state.obs.shape[-1])),
+                          -jnp.ones(4, jnp.int32), jnp.arange(4))
+    np.testing.assert_allclose(feats[0, 8], np.asarray(here), atol=1e-5)
+
+
+def test_the_zones_agent_plans_from_the_zones_it_will_reach():
+    # F((j | r) & F(w & F y)) from the centre: j (0.9 m) leads to the w at (2, 0), 2 m
+    # from the nearest y; r (1.2 m) to the w at (0, -2.3), 1.1 m from a y. The pairwise
+    # values see both w -> y legs from the w nearest the robot, (2, 0), and take j;
+    # from the zone the robot really reaches, r is 0.6 m shorter.
+    import jax
+
+    from gcrl_ltl.acting.agent import LTLAgent
+
+    agent = LTLAgent.load("zones")
+    assert isinstance(agent.plan_values(
+        agent._reset(jax.random.split(jax.random.PRNGKey(0), 1)).obs)[0], Places)
+    pairwise = agent.derived(goal_value_spec=dataclasses.replace(agent.goal_value_spec,
+                                                                 places=False))
+    zones = np.array([[0.9, 0.0], [-0.8, 2.1], [0.0, -1.2], [0.8, 2.1],
+                      [2.0, 0.0], [0.0, -2.3], [1.1, -2.2], [2.0, 2.0]], np.float32)
+    state = agent.env.reset_to(jax.random.PRNGKey(0), zones, jnp.zeros(2), jnp.float32(0.0))
+    state = jax.tree.map(lambda x: x[None], state)
+    task = ["F((j | r) & F(w & F y))"]
+    plans = [a.make_plans(task, state.obs)[0] for a in (agent, pairwise)]
+    names = [targets(plan) for plan in plans]
+    assert [n[0] for n in names] == ["r", "j"], names
+    runs = [a.run_tasks(task, initial_state=state, timeout=1000) for a in (agent, pairwise)]
+    assert all(r.success[0] for r in runs)
+    assert runs[0].steps[0] < runs[1].steps[0], (runs[0].steps[0], runs[1].steps[0])

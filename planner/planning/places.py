@@ -7,11 +7,12 @@ instance than the one nearest to the start: leg ``b → c`` is then weighed from
 wrong place, and a choice between orders (``F(a & F b) & F(c & F d)``) or between
 disjuncts several legs ahead (``F((a | b) & F((c | d) & …))``) is made on wrong costs.
 
-:class:`Places` describes the agent's *places* (LetterWorld: the cells of the grid),
-with the value of reaching each proposition from each place and the place where the
-agent is once it has. :func:`planner.planning.search.place_lasso` searches the prefix
-over pairs (G_B node, place): an edge out of a node is weighed by Eq. 6 with the values
-of the place the path has brought the agent to, and moves it to the place it arrives at.
+:class:`Places` describes the agent's *places* (LetterWorld: the cells of the grid;
+ZoneEnv: the zones and the robot), with the value of reaching each proposition from
+each place and the place where the agent is once it has.
+:func:`planner.planning.search.place_lasso` searches the prefix over pairs (G_B node,
+place): an edge out of a node is weighed by Eq. 6 with the values of the place the path
+has brought the agent to, and moves it to the place it arrives at.
 Cycles (the ω part of a lasso) and the cost to go that decides which letters to avoid
 keep the pairwise values (:attr:`Places.pairs`). With one place per proposition
 (``arrive[m, g]`` the place of ``g`` whatever ``m``) this is the pairwise search.

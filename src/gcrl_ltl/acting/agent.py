@@ -49,6 +49,7 @@ from gcrl_ltl.goal_values.values import (
     goal_value_table,
     has_places,
     planner_values,
+    start_place,
     value_all_goals,
 )
 from planner._collect import few_full_collections
@@ -244,7 +245,9 @@ class LTLAgent:
             return [planner_values(t) for t in np.asarray(self._table(obs))]
         tables = [np.asarray(x) for x in self._places(obs)]
         detour = 0.0 if self.blocks_exactly else execution_mod.default_margin(self.setup.sigma)
-        return [planner_values(*row, detour=detour) for row in zip(*tables, strict=True)]
+        start = start_place(self.goal_value_spec, tables[1].shape[1])
+        return [planner_values(*row, detour=detour, start=start)
+                for row in zip(*tables, strict=True)]
 
     def make_plans(self, formulas: Sequence[str], obs: jax.Array, *, random_path: bool = False,
                    rng: np.random.Generator | None = None,

@@ -212,6 +212,31 @@ def _norm(v: jax.Array) -> jax.Array:
     return jnp.sqrt(jnp.sum(v * v, -1) + 1e-12)
 
 
+def _world_velocity(base_obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """``(velocity [..., 2], heading (cos, sin) [..., 2])`` of the robot in the world frame."""
+    sin, cos = -2.0 * base_obs[..., 6], -2.0 * base_obs[..., 7]
+    vx, vy = base_obs[..., 9], base_obs[..., 10]
+    vel = jnp.stack([cos * vx - sin * vy, sin * vx + cos * vy], -1)
+    return vel, jnp.stack([cos, sin], -1)
+
+
+def _leg_features(p: jax.Array, p_ok: jax.Array, here: jax.Array, q: jax.Array,
+                  q_ok: jax.Array, vel: jax.Array, heading: jax.Array) -> jax.Array:
+    """:func:`zones_features` from decoded geometry: the two g_i zones ``p [..., 2, 2]``
+    (``p_ok [..., 2]``; ``here [...]``: no g_i leg), the two g_j zones ``q [..., 2, 2]``
+    (``q_ok``), offsets from the robot in the world frame; ``vel``, ``heading [..., 2]``."""
+    here1 = here[..., None]
+    p = jnp.where(here1[..., None], 0.0, p)
+    p_len = _norm(p)
+    entry = jnp.where(here1[..., None], 0.0, p - ZONE_RADIUS * p / p_len[..., None])
+    w = q[..., None, :, :] - entry[..., :, None, :]                          # [..., 2, 2, 2]
+    pair = jnp.concatenate([w, _norm(w)[..., None], jnp.abs(w).sum(-1, keepdims=True)], -1)
+    return jnp.concatenate([
+        p.reshape(*p.shape[:-2], 4), p_len, jnp.where(here1, 1.0, p_ok[..., 1:].astype(p.dtype)),
+        pair.reshape(*pair.shape[:-3], 16), q_ok[..., 1:].astype(p.dtype), vel, heading,
+    ], -1)
+
+
 def zones_features(base_obs: jax.Array, g_from: jax.Array, g_to: jax.Array) -> jax.Array:
     """Geometric features of the legs "to g_from, then to g_to" (module docstring).
 
@@ -232,18 +257,54 @@ def zones_features(base_obs: jax.Array, g_from: jax.Array, g_to: jax.Array) -> j
     p_ok = jnp.take_along_axis(found, gi[..., None, None], axis=-2)[..., 0, :]
     q = jnp.take_along_axis(xy, g_to[..., None, None, None], axis=-3)[..., 0, :, :]
     q_ok = jnp.take_along_axis(found, g_to[..., None, None], axis=-2)[..., 0, :]
-    here1 = (g_from < 0)[..., None]
-    here = here1[..., None]
-    p = jnp.where(here, 0.0, p)
-    p_len = _norm(p)
-    entry = jnp.where(here, 0.0, p - ZONE_RADIUS * p / p_len[..., None])   # [..., 2, 2]
-    w = q[..., None, :, :] - entry[..., :, None, :]                          # [..., 2, 2, 2]
-    pair = jnp.concatenate([w, _norm(w)[..., None], jnp.abs(w).sum(-1, keepdims=True)], -1)
-    sin, cos = -2.0 * base_obs[..., 6], -2.0 * base_obs[..., 7]
-    vx, vy = base_obs[..., 9], base_obs[..., 10]
-    vel = jnp.stack([cos * vx - sin * vy, sin * vx + cos * vy], -1)
-    return jnp.concatenate([
-        p.reshape(*p.shape[:-2], 4), p_len, jnp.where(here1, 1.0, p_ok[..., 1:].astype(p.dtype)),
-        pair.reshape(*pair.shape[:-3], 16), q_ok[..., 1:].astype(p.dtype),
-        vel, jnp.stack([cos, sin], -1),
-    ], -1)
+    vel, heading = _world_velocity(base_obs)
+    return _leg_features(p, p_ok, g_from < 0, q, q_ok, vel, heading)
+
+
+def zones_places(base_obs: jax.Array, num_colours: int = 4,
+                 tie_margin: float = ZONE_RADIUS) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """Every zone as a place the robot may stand at: 𝒱's input from there, and where
+    each colour is reached.
+
+    Place ``2c + k`` is zone ``k`` of colour ``c`` as :func:`zones_decode` orders them
+    (``k = 0`` the nearer to the robot); place ``2·num_colours`` is the robot itself.
+    From a zone the robot is taken to stand at its centre at rest, heading as now: the
+    input is that of 𝒱(s, −1, g) (what the robot sees where it stands) with the zones'
+    offsets moved there, so the value of a leg is seen from the zone the previous leg
+    ends in rather than from the robot's current position.
+
+    Args:
+        base_obs: ``[..., 76]`` ZoneEnv observations.
+        num_colours: colours (2 zones each).
+        tie_margin: the other zone of a colour is as near (``tie``) when the two
+            centres' distances from the place differ by less than this (metres).
+
+    Returns:
+        ``(feats [..., M, C, ZONES_FEATURES], arrive int32 [..., M, C],
+        tie int32 [..., M, C])`` with ``M = 2C + 1`` places and ``C = num_colours``:
+        𝒱's input for reaching colour ``c`` from place ``m``; the place of the zone
+        of ``c`` nearest to ``m`` (``m`` itself when ``m`` is a zone of ``c``); the
+        other zone of ``c`` where it is about as near and both are seen, else
+        ``arrive``'s place.
+    """
+    xy, found = zones_decode(base_obs, num_colours)                 # [..., C, 2, 2], [..., C, 2]
+    batch = xy.shape[:-3]
+    here = jnp.concatenate([xy.reshape(*batch, 2 * num_colours, 2),
+                            jnp.zeros((*batch, 1, 2), xy.dtype)], -2)          # [..., M, 2]
+    m = here.shape[-2]
+    q = xy[..., None, :, :, :] - here[..., :, None, None, :]                  # [..., M, C, 2, 2]
+    q_ok = jnp.broadcast_to(found[..., None, :, :], (*batch, m, num_colours, 2))
+    _, heading = _world_velocity(base_obs)
+    heading = jnp.broadcast_to(heading[..., None, None, :], (*batch, m, num_colours, 2))
+    zeros = jnp.zeros((*batch, m, num_colours, 2, 2), xy.dtype)
+    feats = _leg_features(zeros, jnp.ones_like(q_ok), jnp.ones(q_ok.shape[:-1], bool), q, q_ok,
+                          jnp.zeros_like(heading), heading)
+    dist = jnp.where(q_ok, _norm(q), 10.0 * _MISSING)                          # [..., M, C, 2]
+    near = jnp.argmin(dist, -1).astype(jnp.int32)
+    colour = jnp.arange(num_colours, dtype=jnp.int32)
+    arrive = 2 * colour + near
+    tie = jnp.where(q_ok.all(-1) & (jnp.abs(dist[..., 0] - dist[..., 1]) < tie_margin),
+                    2 * colour + 1 - near, arrive)
+    place = jnp.arange(m, dtype=jnp.int32)[:, None]
+    own = (place // 2 == colour) & (place < 2 * num_colours)                   # [M, C]
+    return feats, jnp.where(own, place, arrive), jnp.where(own, place, tie)

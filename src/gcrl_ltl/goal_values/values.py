@@ -15,8 +15,9 @@ planner queries it at the state it plans from (Eq. 6 weighs an edge by
   :mod:`gcrl_ltl.goal_values.goal_value_inputs`, which locate the instance of ``g_from`` the
   agent reaches; these also answer ``g_from = -1`` ("from where the agent stands").
 
-Where 𝒱's input locates the agent (``"letters_centred"``), :func:`goal_value_places`
-also gives the value of every goal from every *place* (cell) and where the agent is
+Where 𝒱's input locates the agent (``"letters_centred"``, ``"zones_geometry"``),
+:func:`goal_value_places` also gives the value of every goal from every *place* (a
+cell; a zone or the robot) and where the agent is
 once it has reached it, so that the planner weighs each leg of a plan from where the
 previous one ended (:mod:`planner.planning.places`); :func:`planner_values` turns an
 episode's tables into the planner's values.
@@ -39,6 +40,7 @@ from gcrl_ltl.goal_values.goal_value_inputs import (
     letters_centre_on,
     letters_places,
     zones_features,
+    zones_places,
 )
 from gcrl_ltl.rl import nn
 from planner.planning.graph import Values
@@ -355,7 +357,13 @@ def goal_value_table(
 
 def has_places(spec: GoalValueSpec) -> bool:
     """Whether 𝒱 of this kind gives values per place (:func:`goal_value_places`)."""
-    return spec.places and spec.input == "letters_centred"
+    return spec.places and spec.input in ("letters_centred", "zones_geometry")
+
+
+def start_place(spec: GoalValueSpec, num_places: int) -> int:
+    """The place the agent plans from in :func:`goal_value_places`' tables: the centre
+    cell of the agent-centric LetterWorld view, the last place (the robot) on ZoneEnv."""
+    return num_places // 2 if spec.input == "letters_centred" else num_places - 1
 
 
 def goal_value_places(
@@ -365,11 +373,18 @@ def goal_value_places(
 ) -> tuple[jax.Array, jax.Array, jax.Array]:
     """Values and arrivals per place, for a place-aware plan (:mod:`planner.planning.places`).
 
-    A place is a cell of the grid (``"letters_centred"`` only, :func:`has_places`):
-    the value of reaching ``g`` from cell ``k`` is 𝒱 on the view rolled onto ``k``
-    (the input 𝒱(s, g_i, g) reads when ``k`` is g_i's instance), 1 on ``g``'s own
-    cells; the agent's own cell (the centre, ``C // 2``) takes the first step's
-    values ``first`` (row 0 of :func:`goal_value_table`).
+    A place is where 𝒱's input can put the agent (:func:`has_places`):
+
+    * ``"letters_centred"``: a cell of the grid; the value of reaching ``g`` from
+      cell ``k`` is 𝒱 on the view rolled onto ``k`` (the input 𝒱(s, g_i, g) reads
+      when ``k`` is g_i's instance; :func:`~gcrl_ltl.goal_values.goal_value_inputs.letters_places`);
+    * ``"zones_geometry"``: a zone, or the robot; the value of reaching ``g`` from a
+      zone is 𝒱(s, −1, g) with the robot moved to it, at rest
+      (:func:`~gcrl_ltl.goal_values.goal_value_inputs.zones_places`).
+
+    The value is 1 for ``g``'s own places, and the agent's own place
+    (:func:`start_place`) takes the first step's values ``first`` (row 0 of
+    :func:`goal_value_table`).
 
     Args:
         gv_params: the 𝒱 MLP.
@@ -379,42 +394,51 @@ def goal_value_places(
         activation: hidden activation.
         floor: lower clip of the values.
         spec: 𝒱's input and head.
-        chunk: episodes evaluated at once (memory: ``chunk × C × P`` hidden rows).
+        chunk: episodes evaluated at once (memory: ``chunk × M × P`` hidden rows).
 
     Returns:
-        ``(value [N, C, P] in [floor, 1], arrive int32 [N, C, P], tie int32 [N, C, P])``
-        (:func:`~gcrl_ltl.goal_values.goal_value_inputs.letters_places`).
+        ``(value [N, M, P] in [floor, 1], arrive int32 [N, M, P], tie int32 [N, M, P])``
+        over ``M`` places.
     """
     p = goal_vectors.shape[0]
 
-    def one(obs):
+    def letters(obs):
         views, arrive, tie = letters_places(obs, p)                       # [C, B], [C, P] x 2
         w, b = gv_params[0]["w"], gv_params[0]["b"]
         nb = views.shape[-1]
         pre = (views @ w[:nb] + b)[:, None, :] + goal_vectors @ w[nb:]            # [C, P, H]
-        v = _head(spec, nn.apply_hidden(gv_params, pre, activation)[..., 0])     # [C, P]
+        return nn.apply_hidden(gv_params, pre, activation)[..., 0], arrive, tie
+
+    def zones(obs):
+        feats, arrive, tie = zones_places(obs, p)                         # [M, P, F], [M, P] x 2
+        return nn.apply(gv_params, feats, activation)[..., 0], arrive, tie
+
+    def one(obs):
+        out, arrive, tie = (letters if spec.input == "letters_centred" else zones)(obs)
         here = arrive == jnp.arange(arrive.shape[0])[:, None]
-        return jnp.where(here, 1.0, jnp.clip(v, floor, 1.0)), arrive, tie
+        return jnp.where(here, 1.0, jnp.clip(_head(spec, out), floor, 1.0)), arrive, tie
 
     value, arrive, tie = jax.lax.map(one, base_obs, batch_size=chunk)
-    centre = value.shape[-2] // 2
-    return value.at[:, centre].set(jnp.clip(first, floor, 1.0)), arrive, tie
+    start = start_place(spec, value.shape[-2])
+    return value.at[:, start].set(jnp.clip(first, floor, 1.0)), arrive, tie
 
 
 def planner_values(table: np.ndarray, value: np.ndarray | None = None,
                    arrive: np.ndarray | None = None,
-                   tie: np.ndarray | None = None, detour: float = 0.0) -> Values | Places:
+                   tie: np.ndarray | None = None, detour: float = 0.0,
+                   start: int | None = None) -> Values | Places:
     """One episode's values for the planner.
 
     Args:
         table: ``[P + 1, P]`` its row of :func:`goal_value_table`.
-        value, arrive, tie: ``[C, P]`` its rows of :func:`goal_value_places`, or None.
+        value, arrive, tie: ``[M, P]`` its rows of :func:`goal_value_places`, or None.
         detour: the cost of going around a letter to avoid on the way
             (:attr:`planner.planning.places.Places.detour`).
+        start: the agent's place (:func:`start_place`); None: the middle one.
 
     Returns:
         ``values(g_from, g_to)`` over ``table``, or :class:`~planner.planning.places.Places`
-        over the places with those pairwise values (the agent at the centre cell).
+        over the places with those pairwise values.
     """
     def pairs(g_from, g_to):
         return table[np.asarray(g_from) + 1, np.asarray(g_to)]
@@ -422,8 +446,8 @@ def planner_values(table: np.ndarray, value: np.ndarray | None = None,
     if value is None:
         return pairs
     return Places(np.asarray(value, np.float64), np.asarray(arrive, np.int64),
-                  value.shape[0] // 2, pairs, None if tie is None else np.asarray(tie, np.int64),
-                  detour)
+                  value.shape[0] // 2 if start is None else start, pairs,
+                  None if tie is None else np.asarray(tie, np.int64), detour)
 
 
 def init_goal_value(rng: jax.Array, base_size: int, goal_size: int,
