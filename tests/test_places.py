@@ -219,3 +219,23 @@ def test_the_zones_agent_plans_from_the_zones_it_will_reach():
     runs = [a.run_tasks(task, initial_state=state, timeout=1000) for a in (agent, pairwise)]
     assert all(r.success[0] for r in runs)
     assert runs[0].steps[0] < runs[1].steps[0], (runs[0].steps[0], runs[1].steps[0])
+
+
+def test_the_letters_values_chained_from_the_start_follow_the_places():
+    # On LetterWorld the value of a leg from the place reached is 𝒱 on the same rolled view
+    # as the pairwise query (the same numbers at leg starts), while from the episode's
+    # start only the places know where the earlier legs have brought the agent.
+    from gcrl_ltl.goal_values import refit
+    from gcrl_ltl.goal_values.values import GoalValueSpec
+    from gcrl_ltl.training.sanity import goal_value_calibration
+
+    cfg = refit.goal_value_config("letters")
+    ckpt, setup, env = refit._resample_env("letters", cfg.length, "validation")
+    out = goal_value_calibration(env, dict(ckpt.params),
+                                 GoalValueSpec.from_dict(ckpt.metadata["goal_value_input"]),
+                                 cfg.rule, setup.gamma, ckpt.metadata.get("activation", "relu"),
+                                 num_envs=64, length=cfg.length, seed=2026)
+    assert out["goal_value_places"]["pairs"] == out["goal_value"]["pairs"] > 500
+    assert abs(out["goal_value_places"]["corr"] - out["goal_value"]["corr"]) < 0.01
+    assert out["chained_places"]["pairs"] == out["chained_pairwise"]["pairs"] > 500
+    assert out["chained_places"]["corr"] > out["chained_pairwise"]["corr"] + 0.2, out

@@ -27,7 +27,16 @@ from gcrl_ltl.goal_values.goal_value_train import (
     leg_samples,
     rule_act_fn,
 )
-from gcrl_ltl.goal_values.values import GoalValueSpec, goal_value_query, value_all_goals
+from gcrl_ltl.goal_values.values import (
+    GoalValueSpec,
+    goal_value_places,
+    goal_value_query,
+    goal_value_table,
+    has_places,
+    planner_values,
+    start_place,
+    value_all_goals,
+)
 from gcrl_ltl.rl.networks import ActorCritic, act, critic
 from gcrl_ltl.rl.nn import apply as nn_apply
 from gcrl_ltl.rl.rollout import split_done
@@ -188,6 +197,55 @@ def _fit(pred: np.ndarray, ret: np.ndarray) -> dict[str, float]:
             "pairs": int(len(ret))}
 
 
+def _planner_values(params: dict[str, Any], base_obs: jax.Array, goal_vectors: jax.Array,
+                    activation: str, spec: GoalValueSpec) -> list[Any]:
+    """The place-aware planner's values (:class:`~planner.planning.places.Places`) at
+    each of ``base_obs [K, B]``, as the agent computes them."""
+    table = goal_value_table(params["value"], params["goal_value"], base_obs, goal_vectors,
+                             activation, spec=spec)
+    places = goal_value_places(params["goal_value"], base_obs, goal_vectors, table[..., 0, :],
+                               activation, spec=spec)
+    table, value, arrive, tie = (np.asarray(x) for x in (table, *places))
+    start = start_place(spec, value.shape[1])
+    return [planner_values(*row, start=start) for row in zip(table, value, arrive, tie,
+                                                            strict=True)]
+
+
+def _places_calibration(params: dict[str, Any], data: Any, legs: Any, ls: Any, pair: np.ndarray,
+                        gamma: float, goal_vectors: jax.Array, activation: str,
+                        spec: GoalValueSpec) -> dict[str, Any]:
+    """The values the place-aware planner weighs legs by, against the measured returns.
+
+    ``goal_value_places``: at every leg start ``s`` (the pairs of ``goal_value``), the
+    value of the leg to ``g_j`` from the place of ``g_i`` reached from ``s``.
+    ``chained_pairwise`` / ``chained_places``: from each episode's first state, every
+    leg after the second one (the legs a plan made once at the start weighs from where
+    earlier legs have brought the agent), by the pairwise 𝒱(s_0, g_{k-1}, g_k) and by
+    the places reached leg after leg (:meth:`planner.planning.places.Places.after`).
+    """
+    base = jnp.asarray(data.base_obs[ls.t[pair], ls.n[pair]])
+    at_start = [v.row(v.after((v.start,), int(gi)))[int(gj)] for v, gi, gj in zip(
+        _planner_values(params, base, goal_vectors, activation, spec), ls.g_from[pair],
+        ls.g_to[pair], strict=True)]
+    out = {"goal_value_places": _fit(np.clip(at_start, 0.0, 1.0), ls.ret[pair])}
+    first = _planner_values(params, jnp.asarray(data.base_obs[0]), goal_vectors, activation, spec)
+    pairwise, chained, ret = [], [], []
+    for n, values in enumerate(first):
+        goals = legs.goal[legs.n == n].tolist()
+        steps = (legs.end - legs.start + 1)[legs.n == n].tolist()
+        where = (values.start,)
+        for k, g in enumerate(goals):
+            if k >= 2:
+                pairwise.append(values.pairs(goals[k - 1], g))
+                chained.append(values.row(where)[g])
+                ret.append(gamma ** (steps[k] - 1.0))
+            where = values.after(where, g)
+    ret = np.asarray(ret)
+    out["chained_pairwise"] = _fit(np.clip(pairwise, 0.0, 1.0), ret)
+    out["chained_places"] = _fit(np.clip(chained, 0.0, 1.0), ret)
+    return out
+
+
 def goal_value_calibration(env_resample: Any, params: dict[str, Any], spec: GoalValueSpec,
                            rule: str, gamma: float, activation: str = "relu",
                            num_envs: int = 256, length: int = 75,
@@ -199,13 +257,16 @@ def goal_value_calibration(env_resample: Any, params: dict[str, Any], spec: Goal
     ``length`` steps from fresh resets.
 
     Returns:
-        ``{"rule", "goal_value", "goal_value_from_start", "critic_at_arrival",
-        "first_step_critic"[, "first_step_goal_value"]}``: each ``{"corr", "mae",
+        ``{"rule", "goal_value", "goal_value_from_start"[, "goal_value_places",
+        "chained_pairwise", "chained_places"], "critic_at_arrival", "first_step_critic"[,
+        "first_step_goal_value"]}``: each ``{"corr", "mae",
         "mean", "return_mean", "pairs"}``. ``goal_value`` is 𝒱(s, g_i, g_j) at every
         leg start ``s`` (an episode's first state, or the state where the previous
         goal was reached: where a replanning agent queries it) against the return of
         the leg to ``g_j`` after the one to ``g_i``; ``goal_value_from_start`` only
-        at episodes' first states; ``critic_at_arrival`` is ``V(s', g_j)`` at the state
+        at episodes' first states; ``goal_value_places`` and ``chained_*`` (where 𝒱
+        locates places) what the place-aware planner weighs the legs by
+        (:func:`_places_calibration`); ``critic_at_arrival`` is ``V(s', g_j)`` at the state
         ``s'`` where ``g_i`` is reached (Eq. 5's target); ``first_step_*`` compare the
         critic ``V(s, g_i)`` (and 𝒱(s, -1, g_i)) with the return of the leg to ``g_i``.
     """
@@ -236,6 +297,9 @@ def goal_value_calibration(env_resample: Any, params: dict[str, Any], spec: Goal
                            "goal_value": _fit(gv, ls.ret[pair]),
                            "goal_value_from_start": _fit(gv[from_start],
                                                          ls.ret[pair][from_start])}
+    if has_places(spec):
+        out.update(_places_calibration(params, data, legs, ls, pair, gamma, goal_vectors,
+                                       activation, spec))
     v_arr = np.clip(data.values[ls.arrival[pair], ls.n[pair], ls.g_to[pair]], 0.0, 1.0)
     out["critic_at_arrival"] = _fit(v_arr, ls.ret[pair])
     v_first = np.clip(data.values[ls.t[here], ls.n[here], ls.g_to[here]], 0.0, 1.0)
