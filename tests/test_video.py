@@ -125,24 +125,31 @@ def test_captions():
 # ------------------------------------------------------------------ qpos through position
 def test_recorded_states_are_found_for_every_position():
     """The recording position (unordered io_callback) inside a jitted, vmapped while_loop,
-    as the rollouts call it, with the step counter the recording env advances: every
-    returned position finds its own state, also where a robot stands still and turns."""
+    as the rollouts call it, with the step counter and episode name the recording env
+    keeps: every returned position finds its own state, also where a robot stands still
+    and turns, and where two robots are pinned at the same spot at the same steps."""
     n, steps = 3, 6
     sink = {}
     position = recording._recording_position(lambda s: s.qpos[:2], sink)
-    # episode 0 stands still and turns from step 3 on: positions repeat, states differ
+    # episode 0 stands still and turns from step 3 on: positions repeat, states differ;
+    # episodes 1 and 2 are pushed into the same corner from step 4 on, turning apart
     velocity = jnp.array([[1.0, 10.0, 0.5], [1.5, -3.0, 0.2], [-2.0, 4.0, 0.1]])
+    corner = jnp.array([2.3, 2.3])
 
     def advance(q, t):
-        return jnp.where((jnp.arange(n)[:, None] == 0) & (t >= 3),
-                         q + jnp.array([0.0, 0.0, 1.0]), q + velocity)
+        q = jnp.where((jnp.arange(n)[:, None] == 0) & (t >= 3),
+                      q + jnp.array([0.0, 0.0, 1.0]), q + velocity)
+        pinned = (jnp.arange(n) >= 1) & (t >= 4)
+        return q.at[:, :2].set(jnp.where(pinned[:, None], corner, q[:, :2]))
 
     @jax.jit
     def run(q):
+        first = velocity[:, :2]  # each episode's first returned position, its name
+
         def body(c):
             q, xy, t = c
             q = advance(q, t)
-            state = _QState(q, jnp.full(n, t + 1))
+            state = _QState(q, jnp.full(n, t + 1), first)
             xy = xy.at[t].set(jax.vmap(position)(state))
             jax.vmap(position)(state)  # read twice (as a rule may): the same state
             return q, xy, t + 1
@@ -156,16 +163,20 @@ def test_recorded_states_are_found_for_every_position():
         q = np.asarray(advance(jnp.asarray(q), t))
         np.testing.assert_allclose(qpos[:, t], q, rtol=1e-6)
     assert len(set(map(bytes, xy[0, 2:].astype(np.float32)))) == 1  # it did stand still
+    np.testing.assert_array_equal(xy[1, 4:], xy[2, 4:])             # they did meet
+    assert not np.allclose(qpos[1, 4:, 2], qpos[2, 4:, 2])
     with pytest.raises(recording.RecordingError, match="do not match"):
         recording._look_up(xy + 1.0, sink)
+    with pytest.raises(recording.RecordingError, match="start at the same position"):
+        recording._look_up(xy[[1, 1]], sink)
 
 
 @jax.tree_util.register_pytree_node_class
 class _QState:
-    """A minimal env state: ``pipeline_state.qpos`` and the recording counter."""
+    """A minimal env state: ``pipeline_state.qpos``, the recording counter and episode."""
 
-    def __init__(self, qpos, count):
-        self.qpos, self.count = qpos, count
+    def __init__(self, qpos, count, episode):
+        self.qpos, self.count, self.episode = qpos, count, episode
 
     @property
     def pipeline_state(self):
@@ -173,10 +184,10 @@ class _QState:
 
     @property
     def info(self):
-        return {recording.COUNT_KEY: self.count}
+        return {recording.COUNT_KEY: self.count, recording.EPISODE_KEY: self.episode}
 
     def tree_flatten(self):
-        return (self.qpos, self.count), None
+        return (self.qpos, self.count, self.episode), None
 
     @classmethod
     def tree_unflatten(cls, aux, children):

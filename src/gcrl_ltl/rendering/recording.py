@@ -7,12 +7,15 @@ besides the usual :class:`~gcrl_ltl.acting.agent.RunResult`, every step's MuJoCo
 very rollout that was judged. The rollout code is not touched: whatever path it
 takes, ``RunResult.positions[i, t]`` is what ``setup.position`` returned for the
 state ``s_t``. The recording agent's ``position`` also hands that state's
-``qpos`` to the host (an unordered ``io_callback``) with a step counter that
-its env and ``act`` advance in ``state.info`` (`COUNT_KEY`; the envs' ``step``
-keeps other ``info`` keys), and :func:`record` finds the state of every
-returned position again: the k-th visit of a position is its k-th count. A
-position whose states do not match its visits fails the recording rather than
-guess (two episodes at bit-identical positions, say).
+``qpos`` to the host (an unordered ``io_callback``) with the episode's first
+position (`EPISODE_KEY`, set by the recording env's ``reset``) and a step counter
+that its env and ``act`` advance (`COUNT_KEY`; both in ``state.info``, which the
+envs' ``step`` keeps), and :func:`record` finds the state of every returned
+position again: episode ``i``'s states are those sent with its first position
+``positions[i, 0]``, in the order of their counts. Two episodes may then stand at
+bit-identical positions at the same step (robots pinned in the same corner by
+the walls); a recording whose states do not match the returned positions, or
+two episodes that start at the same position, fail rather than guess.
 
 :func:`track` says, for each step of one recorded episode, which step of its
 plan the agent was pursuing (the pointer rule of :mod:`gcrl_ltl.acting.plan_arrays`
@@ -86,12 +89,12 @@ def record(agent: LTLAgent, formula: str, episodes: int = 1, seed: int = 0,
         RecordingError: a step's physics state did not reach the host, or was ambiguous.
     """
     sim = physics_env(agent.env)
-    sink: dict[bytes, dict[int, np.ndarray]] = {}
+    sink: dict[bytes, dict[int, tuple[bytes, np.ndarray]]] = {}
     recorder = agent  # an env without physics: nothing more to record
     if sim is not None:  # a new agent: its rollouts differ from the agent's jitted ones
         setup = agent.setup
         setup = dataclasses.replace(
-            setup, env=_CountingEnv(setup.env), act=_counting_act(setup.act),
+            setup, env=_CountingEnv(setup.env, setup.position), act=_counting_act(setup.act),
             position=_recording_position(setup.position, sink))
         recorder = agent.derived(setup=setup)
     rounds, restore = _count_calls(recorder, "_table")  # one call per planning round
@@ -112,6 +115,8 @@ class RecordingError(RuntimeError):
 
 COUNT_KEY = "recording_count"
 """``state.info`` key of the recording agent's step counter (int32)."""
+EPISODE_KEY = "recording_episode"
+"""``state.info`` key of the episode's first position (float32 ``[2]``), its name."""
 
 
 def _tick(before: Any, after: Any) -> Any:
@@ -119,11 +124,12 @@ def _tick(before: Any, after: Any) -> Any:
 
 
 class _CountingEnv:
-    """The agent's env with a step counter in ``state.info`` (every other attribute is the
-    env's; ``step_continuous`` only where the env has it)."""
+    """The agent's env with a step counter and the episode's first ``position`` in
+    ``state.info`` (every other attribute is the env's; ``step_continuous`` only where
+    the env has it)."""
 
-    def __init__(self, env: Any) -> None:
-        self.env = env
+    def __init__(self, env: Any, position: Any) -> None:
+        self.env, self.position = env, position
         if hasattr(env, "step_continuous"):
             self.step_continuous = lambda s, a: _tick(s, env.step_continuous(s, a))
 
@@ -132,7 +138,8 @@ class _CountingEnv:
 
     def reset(self, rng: Any) -> Any:
         state = self.env.reset(rng)
-        return state.replace(info={**state.info, COUNT_KEY: jnp.zeros((), jnp.int32)})
+        return state.replace(info={**state.info, COUNT_KEY: jnp.zeros((), jnp.int32),
+                                   EPISODE_KEY: self.position(state).astype(jnp.float32)})
 
     def step(self, state: Any, action: Any) -> Any:
         return _tick(state, self.env.step(state, action))
@@ -144,43 +151,44 @@ def _counting_act(act: Any) -> Any:
 
 
 def _recording_position(position: Any, sink: dict) -> Any:
-    """``position`` that also sends the state's counter and ``qpos`` to ``sink``:
-    ``sink[bytes of the float32 position][counter] = qpos``."""
+    """``position`` that also sends the state's episode, counter and ``qpos`` to ``sink``:
+    ``sink[bytes of the episode's first position][counter] = (bytes of the float32
+    position, qpos)``."""
     from jax.experimental import io_callback
 
-    def store(xy, count, qpos) -> None:
-        by_count = sink.setdefault(np.asarray(xy, np.float32).tobytes(), {})
-        by_count[int(count)] = np.asarray(qpos, np.float64)
+    def store(episode, count, xy, qpos) -> None:
+        by_count = sink.setdefault(np.asarray(episode, np.float32).tobytes(), {})
+        by_count[int(count)] = (np.asarray(xy, np.float32).tobytes(), np.asarray(qpos, np.float64))
 
     def recording_position(state):
         xy = position(state).astype(jnp.float32)
-        io_callback(store, None, xy, state.info[COUNT_KEY], state.pipeline_state.qpos)
+        io_callback(store, None, state.info[EPISODE_KEY], state.info[COUNT_KEY], xy,
+                    state.pipeline_state.qpos)
         return xy
 
     return recording_position
 
 
 def _look_up(positions: np.ndarray, sink: dict) -> np.ndarray:
-    """float ``[K, T + 1, nq]``: the state of every returned position. The counter grows
-    every step, so the k-th visit of a position (in time) is its k-th smallest count."""
+    """float ``[K, T + 1, nq]``: the state of every returned position. Episode ``i``'s
+    states are those sent under its first position, in the order of their counts (the
+    counter grows every step); each must be at the position returned for it."""
     xy = np.ascontiguousarray(positions, np.float32)
-    keys = [[x.tobytes() for x in episode] for episode in xy]
-    visits: dict[bytes, int] = {}
-    for episode in keys:
-        for k in episode:
-            visits[k] = visits.get(k, 0) + 1
-    bad = sum(len(sink.get(k, {})) != n for k, n in visits.items())
-    if bad:
-        raise RecordingError(f"recording failed: {bad} of {len(visits)} positions do not "
-                             "match the physics states sent")
-    order = {k: [sink[k][c] for c in sorted(sink[k])] for k in visits}
-    seen: dict[bytes, int] = {}
+    names = [episode[0].tobytes() for episode in xy]
+    if len(set(names)) < len(names):
+        raise RecordingError("recording failed: two episodes start at the same position, "
+                             "so their physics states cannot be told apart")
     out = []
-    for episode in keys:
-        for k in episode:
-            out.append(order[k][seen.get(k, 0)])
-            seen[k] = seen.get(k, 0) + 1
-    return np.stack(out).reshape(*xy.shape[:-1], -1)
+    for name, episode in zip(names, xy, strict=True):
+        sent = [sink.get(name, {})[c] for c in sorted(sink.get(name, {}))]
+        if len(sent) != len(episode) or any(
+                at != x.tobytes() for (at, _), x in zip(sent, episode, strict=True)):
+            bad = abs(len(sent) - len(episode)) + sum(
+                at != x.tobytes() for (at, _), x in zip(sent, episode, strict=False))
+            raise RecordingError(f"recording failed: {bad} of {len(episode)} positions do not "
+                                 "match the physics states sent")
+        out.append(np.stack([q for _, q in sent]))
+    return np.stack(out)
 
 
 def _count_calls(obj: Any, name: str) -> tuple[list[int], Any]:
