@@ -74,6 +74,28 @@ def test_planning_from_the_real_state_after_an_unforeseen_letter():
     assert plan.start in starts and plan.start != 0  # not the initial node
 
 
+def test_replanning_once_the_task_is_done_stays_done():
+    # F(a & X(!b U c)) & G !d after a, then c: the automaton is in its accepting state
+    # and also (nondeterministically) still in its initial one. Standing outside every
+    # region, keeping !d forever costs nothing; the current state's hold used to be
+    # weighed by −log(1 − 𝒱(d)) as if the agent could be in d, so a replan restarted
+    # the task (reach a, then c) and drove the agent past d.
+    p = Planner("F(a & X(!b U c)) & G !d", PROPS, exclusive=True, every_state=True)
+    t = tracker(p.graph.automaton, exclusive=True)
+    row = t.run(np.array([0, _letter("a"), 0, _letter("c"), 0]))
+    starts = p.start_nodes(np.flatnonzero(t.states[row]).tolist(), 0)
+
+    def values(g_from, g_to):  # d is near: being outside d is unlikely by 𝒱 alone
+        return np.where(np.asarray(g_to) == PROPS.index("d"), 0.9, 0.5)
+
+    done = p.plan(values, start=starts, letter=0)
+    assert done.prefix == () and done.cost == 0.0
+    before = p.plan(values, start=starts)  # the letter unknown
+    assert before.prefix and before.cost > 0
+    inside_d = p.plan(values, start=starts, letter=_letter("d"))  # no free hold inside d
+    assert inside_d.cost > 0
+
+
 def test_first_label_decides_which_formulas_are_executable():
     with pytest.raises(NoExecutablePlanError, match="one step"):
         Planner("a", PROPS, exclusive=True)  # the initial node alone

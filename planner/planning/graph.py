@@ -435,3 +435,29 @@ def weights(graph: GBGraph, values: Values | None = None) -> tuple[np.ndarray, n
             term_w = -np.log(np.clip(p, V_MIN, 1.0))
         np.maximum.at(w, graph.term_row, term_w)
     return w[: graph.n_edges], w[graph.n_edges :]
+
+
+def known_letter(graph: GBGraph, edge_w: np.ndarray, hold_w: np.ndarray,
+                 letter: int | None) -> tuple[np.ndarray, np.ndarray]:
+    """Weights ``([E], [N])`` with the current state's letter known (replanning).
+
+    An unlabelled node (the current state) weighs a move by 𝒱 from "the current
+    state" because its letter is not part of G_B; where the executing agent knows
+    it (``letter``: mask of the propositions true now), a move out of such a node
+    into a region the letter is already in weighs 0, as from a labelled node
+    (L ⇒ ψ): e.g. the hold of an accepting state whose self-loop keeps ``!j``,
+    reached while standing outside ``j``, costs nothing, not −log(1 − 𝒱(j)).
+    ``letter=None`` leaves the weights as they are.
+    """
+    if letter is None:
+        return edge_w, hold_w
+    letter = int(letter)
+
+    def inside(pos: np.ndarray, neg: np.ndarray) -> np.ndarray:
+        return ((pos & ~letter) == 0) & ((neg & letter) == 0)
+
+    current = ~np.asarray(graph.node_labelled, bool)
+    edges = current[graph.edge_src] & inside(graph.edge_pos, graph.edge_neg)
+    holds = current & inside(graph.loop_pos, graph.loop_neg) & np.isfinite(hold_w)
+    return np.where(edges, 0.0, edge_w), np.where(holds, 0.0, hold_w)
+

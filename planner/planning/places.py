@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.planning.graph import GBGraph, Values, weights
+from planner.planning.graph import GBGraph, Values, known_letter, weights
 
 Where = tuple[int, ...]
 """Where the agent may be: one place, or the (sorted) places it reaches with equal chance."""
@@ -131,8 +131,10 @@ def _arrivals(graph: GBGraph, places: Places, where: Where) -> list[Where | None
     return [ends[g] if g >= 0 else None for g in goal]
 
 
-def place_distances(graph: GBGraph, places: Places, start: int | Sequence[int]):
-    """Dijkstra over (node, where) from ``start`` (node(s), at ``places.start``).
+def place_distances(graph: GBGraph, places: Places, start: int | Sequence[int],
+                    letter: int | None = None):
+    """Dijkstra over (node, where) from ``start`` (node(s), at ``places.start``), the
+    current state's letter known where ``letter`` is given (:func:`known_letter`).
 
     Returns:
         ``(best, pred)``: ``best[(node, where)] = (cost, steps)`` of every reached pair
@@ -144,7 +146,8 @@ def place_distances(graph: GBGraph, places: Places, start: int | Sequence[int]):
 
     def at(where: Where) -> tuple[list[float], list[Where | None]]:
         if where not in cache:
-            w, _ = places.weights_at(graph, where)
+            w, h = places.weights_at(graph, where)
+            w, _ = known_letter(graph, w, h, letter)
             cache[where] = (w.tolist(), _arrivals(graph, places, where))
         return cache[where]
 

@@ -41,7 +41,7 @@ from planner.errors import (
     UnknownPropositionError,
     UnsatisfiableError,
 )
-from planner.planning.graph import GBGraph, Values, build_graph, weights
+from planner.planning.graph import GBGraph, Values, build_graph, known_letter, weights
 from planner.planning.places import Places, place_distances, place_path
 from planner.planning.spec import Spec, checked_props, describe, planning_automaton
 
@@ -483,17 +483,18 @@ def _prepare(spec: Spec, props: tuple[str, ...] | None, exclusive: bool,
 
 def place_lasso(graph: GBGraph, places: Places, omega: float = 5.0,
                 start: int | Sequence[int] = 0, avoid_margin: float | None = None,
-                avoid_strict: int = 0):
+                avoid_strict: int = 0, letter: int | None = None):
     """The least-cost accepting lasso with a place-aware prefix, or None.
 
     The prefix to each accepting node is the cheapest over the places it can be
     reached at (:func:`place_distances`); its cycle, the cost to go and the avoid
     sets are those of :func:`best_lasso` under the pairwise
-    values. Ties go to fewer steps, then to the lowest (node, where).
+    values. Ties go to fewer steps, then to the lowest (node, where). ``letter``: the
+    current state's letter, where known (:func:`~planner.planning.graph.known_letter`).
     """
-    edge_w, hold_w = weights(graph, places.pairs)
+    edge_w, hold_w = known_letter(graph, *weights(graph, places.pairs), letter)
     cycles = _cycles(graph, edge_w, hold_w)
-    best, pred = place_distances(graph, places, start)
+    best, pred = place_distances(graph, places, start, letter)
     found = None
     for pair, (cost, steps) in best.items():
         if pair[0] not in cycles:
@@ -564,7 +565,8 @@ class Planner:
 
     def plan(self, values: Values | None = None, *, random_path: bool = False,
              rng: np.random.Generator | int | None = None, start: int | Sequence[int] = 0,
-             avoid_margin: float | None = None, avoid_strict: int = 0) -> Plan:
+             avoid_margin: float | None = None, avoid_strict: int = 0,
+             letter: int | None = None) -> Plan:
         """The least-cost accepting lasso (or a random one) under ``values``.
 
         Args:
@@ -581,6 +583,10 @@ class Planner:
             avoid_margin: avoid letters whose new obligations cost more than this
                 (see :func:`best_lasso`); None: only letters that end every run.
             avoid_strict: see :func:`best_lasso`.
+            letter: the current state's letter (mask of the propositions true now),
+                where known, e.g. when replanning from :meth:`start_nodes`: moves out
+                of the current state into a region it is already in weigh 0
+                (:func:`~planner.planning.graph.known_letter`).
 
         Raises:
             NoExecutablePlanError: no finite lasso starts at ``start``.
@@ -588,13 +594,13 @@ class Planner:
         starts = [start] if isinstance(start, int | np.integer) else [int(u) for u in start]
         if not starts or not all(0 <= u < self.graph.n_nodes for u in starts):
             raise ValueError(f"start must be a node of G_B (0..{self.graph.n_nodes - 1})")
-        edge_w, hold_w = self.weights(values)
+        edge_w, hold_w = known_letter(self.graph, *self.weights(values), letter)
         if random_path:
             found = random_lasso(self.graph, edge_w, hold_w, self.omega,
                                  np.random.default_rng(rng), starts[0])
         elif isinstance(values, Places):
             found = place_lasso(self.graph, values, self.omega, starts, avoid_margin,
-                                avoid_strict)
+                                avoid_strict, letter)
         else:
             found = best_lasso(self.graph, edge_w, hold_w, self.omega, starts, avoid_margin,
                                avoid_strict)

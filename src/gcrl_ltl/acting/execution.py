@@ -326,7 +326,8 @@ def plan_from(agent: Any, formulas: Sequence[str], obs: jax.Array, rows: np.ndar
         try:
             kw = {} if trk is None else {
                 "avoid_margin": float(margins[i]),
-                "avoid_strict": 0 if strict is None else int(strict[i])}
+                "avoid_strict": 0 if strict is None else int(strict[i]),
+                "letter": int(letters[i])}
             out.append(planner.plan(values, random_path=random_path, rng=rng, start=start,
                                     **kw))
         except NoExecutablePlanError:
