@@ -202,6 +202,15 @@ def letters_agent():
     return LTLAgent.load("letters")
 
 
+def test_a_recording_knows_when_tracked_execution_replanned(letters_agent):
+    # stepping on a, b or c adds obligations: tracked execution replans from the real
+    # state, so the first plan's steps would be the wrong caption (the agent plans with
+    # places, through plan_values, not the pairwise table alone)
+    f = "((a | b | c) -> F(d & F(e & F f))) U (g & F h)"
+    assert recording.record(letters_agent, f, episodes=16, seed=0).replanned
+    assert not recording.record(letters_agent, "F(a & F b)", episodes=4, seed=0).replanned
+
+
 def test_letters_recording_is_the_run_and_renders_as_a_grid(letters_agent, tmp_path):
     from PIL import Image
 

@@ -97,7 +97,7 @@ def record(agent: LTLAgent, formula: str, episodes: int = 1, seed: int = 0,
             setup, env=_CountingEnv(setup.env, setup.position), act=_counting_act(setup.act),
             position=_recording_position(setup.position, sink))
         recorder = agent.derived(setup=setup)
-    rounds, restore = _count_calls(recorder, "_table")  # one call per planning round
+    rounds, restore = _count_calls(recorder, "plan_values")  # one call per planning round
     try:
         result = recorder.run(formula, episodes=episodes, seed=seed, **run_kwargs)
     finally:
