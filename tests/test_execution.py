@@ -96,6 +96,51 @@ def test_replanning_once_the_task_is_done_stays_done():
     assert inside_d.cost > 0
 
 
+class _StubAgent:
+    """What :func:`execution.plan_from` asks of an agent: propositions, settings, values."""
+
+    props = PROPS
+
+    class setup:  # noqa: N801  (a namespace standing in for AgentSettings)
+        exclusive, omega = True, 5.0
+
+    def __init__(self, values):
+        self.values = values
+
+    def plan_values(self, obs):
+        return [self.values] * len(obs)
+
+
+def test_a_replan_on_schedule_keeps_the_plans_branch_of_the_automaton():
+    # F(a & X(!b U c)) after an a: the automaton is after the a *and* still waiting for
+    # one. Values that make a near and c far from here (yet near from a) make going back
+    # to an a and starting over look cheaper than finishing: a replan that is not a
+    # deviation must finish from the state its plan is in.
+    f = "F(a & X(!b U c))"
+    p, t, node_states = execution.tracked_planner(f, PROPS, True, 5.0)
+    row = t.run(np.array([0, _letter("a"), 0]))
+    reached = np.flatnonzero(t.states[row])
+    assert len(reached) == 2
+
+    def values(g_from, g_to):
+        g_from, g_to = np.asarray(g_from), np.asarray(g_to)
+        return np.where(g_to == PROPS.index("c"), np.where(g_from < 0, 0.3, 0.95), 0.95)
+
+    agent = _StubAgent(values)
+    args = (agent, [f], np.zeros((1, 3), np.float32), np.array([row]), np.array([0]),
+            np.ones(1, bool))
+    kw = dict(margin=0.2, random_path=False, rng=np.random.default_rng(0))
+    anywhere = execution.plan_from(*args, **kw)[0]
+    assert [s.target_pos for s in anywhere.prefix] == [A, C]  # starts over
+    after_a = int(node_states[p.plan().prefix[0].node])  # the state the plan expects
+    kept = execution.plan_from(*args, keep_states=np.array([after_a]), **kw)[0]
+    assert [s.target_pos for s in kept.prefix] == [C]
+    # a state not reached (a deviation) does not restrict the start
+    unreached = next(q for q in range(len(node_states)) if q not in reached.tolist())
+    other = execution.plan_from(*args, keep_states=np.array([unreached]), **kw)[0]
+    assert [s.target_pos for s in other.prefix] == [A, C]
+
+
 def test_first_label_decides_which_formulas_are_executable():
     with pytest.raises(NoExecutablePlanError, match="one step"):
         Planner("a", PROPS, exclusive=True)  # the initial node alone

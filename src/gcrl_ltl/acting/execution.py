@@ -279,7 +279,8 @@ def plan_from(agent: Any, formulas: Sequence[str], obs: jax.Array, rows: np.ndar
               letters: np.ndarray, only: np.ndarray, *, margin: float | np.ndarray,
               random_path: bool,
               rng: np.random.Generator, fallback_nodes: np.ndarray | None = None,
-              strict: np.ndarray | None = None) -> list[Plan | None]:
+              strict: np.ndarray | None = None,
+              keep_states: np.ndarray | None = None) -> list[Plan | None]:
     """Plan the episodes in ``only`` (bool ``[N]``) from where their automata are.
 
     Args:
@@ -294,6 +295,13 @@ def plan_from(agent: Any, formulas: Sequence[str], obs: jax.Array, rows: np.ndar
         fallback_nodes: int ``[N]`` start nodes of untracked tasks (default 0).
         strict: int ``[N]`` letter masks each episode avoids whenever they add cost
             (``avoid_strict`` of :func:`planner.planning.search.best_lasso`).
+        keep_states: int ``[N]`` the automaton state each episode's current plan is in
+            (-1: none). Where it is among the reached states, the episode is planned
+            from it alone: a replan that is not a deviation (on schedule, on progress)
+            keeps the plan's branch of the automaton. The reached states of a task like
+            ``F(a & X(!b U c))`` after an ``a`` include the one still waiting for ``a``,
+            and learned values can make going back to an ``a`` and starting over look
+            cheaper than finishing; the agent would then leave a task it was completing.
 
     Returns:
         a plan per episode in ``only`` (None where no executable lasso starts from
@@ -318,7 +326,9 @@ def plan_from(agent: Any, formulas: Sequence[str], obs: jax.Array, rows: np.ndar
         if trk is None:
             start = 0 if fallback_nodes is None else int(fallback_nodes[i])
         else:
-            start = planner.start_nodes(np.flatnonzero(trk.states[rows[i]]).tolist(),
+            reached = np.flatnonzero(trk.states[rows[i]]).tolist()
+            keep = -1 if keep_states is None else int(keep_states[i])
+            start = planner.start_nodes([keep] if keep in reached else reached,
                                         int(letters[i]))
             if not start:
                 out.append(None)
@@ -449,9 +459,11 @@ def rollout(agent: Any, formulas: Sequence[str], state: Any, *, timeout: int, si
         letters = np.asarray(plan_arrays.letter_mask(carry.labels[t]))
         strict |= np.where(deviated, letters, 0)
         sources = plan_arrays.source_nodes(arrays, np.asarray(carry.ptr), plan_starts)
+        # off the plan: from every state reached; else from the state the plan is in
+        keep = np.where(deviated, -1, np.asarray(plan_arrays.expected_state(arrays, carry.ptr)))
         new = plan_from(agent, formulas, carry.state.obs, np.asarray(carry.row), letters, only,
                         margin=np.where(relaxed, np.inf, margin), random_path=random_path,
-                        rng=rng, fallback_nodes=sources, strict=strict)
+                        rng=rng, fallback_nodes=sources, strict=strict, keep_states=keep)
         lost = deviated & np.array([q is None for q in new])
         replans += deviated & ~lost
         if lost.any():  # nothing executable from there: stop tracking, keep the old plan
