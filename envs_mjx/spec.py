@@ -65,6 +65,10 @@ class AgentSettings:
       combine_when_avoiding: continuous envs over primitives take Fig. 5's
         combined action "s + t" when avoiding; discrete envs take `t`.
       primitive_temperature: action scale of the primitives when acting.
+      replan_every: the agent replans from the current state every this many steps by
+        default (Sec. 3.2's replanning; routes to a hold only,
+        `gcrl_ltl.acting.execution.on_the_way`; 0: plans once, and replans only where
+        the automaton leaves the plan).
     """
 
     sigma: float
@@ -74,6 +78,7 @@ class AgentSettings:
     omega: float = 5.0
     combine_when_avoiding: bool = False
     primitive_temperature: float = 1.0
+    replan_every: int = 0
 
 
 @dataclasses.dataclass(frozen=True)

@@ -703,8 +703,13 @@ SPEC = EnvSpec(
     # mode reaches it in 100 % (checkpoints/zones.json), so actions are scored by log π.
     # Discrete action k is one env step of primitive k (evaluation temperature 1.5, the
     # reference's); when avoiding, the robot takes the combined action "s + t" of Fig. 5.
+    # Replanning every 10 steps from the current state (Sec. 3.2) leaves the Table 1 rows
+    # as they are planning once and saves ≥ 15 % of the steps against a random path on
+    # every choice family of `scripts/bench_plans.py --env zones` (planning once: `conj`
+    # 11.5 %, `danger` 12.7 %), at ~1.5x the wall time.
     agent=AgentSettings(sigma=0.92, exclusive=True, action_scores="policy",
-                        combine_when_avoiding=True, primitive_temperature=1.5),
+                        combine_when_avoiding=True, primitive_temperature=1.5,
+                        replan_every=10),
     presets=frozen(
         # The paper's (512, 1024, 256) networks, for a GPU (1024 envs).
         zones=frozen(_zones_preset((512, 1024, 256))),

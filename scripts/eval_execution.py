@@ -7,10 +7,10 @@
 
 Every task kind runs on the same layouts and formulas with each of ``--executions``:
 ``tracked`` (follow the automaton, replan when it leaves the plan, avoid costly
-letters, hold inside a plan's hold region; the default of ``LTLAgent.run_tasks``),
-``before`` (tracked, with the acting rules added since turned off: :data:`BEFORE`,
-for agents over primitives) and ``plan`` (the behaviour before tracking,
-``execution="plan"``). Columns: success rate; mean steps of
+letters, hold inside a plan's hold region, replan on the env's schedule; the default
+of ``LTLAgent.run_tasks``), ``before`` (tracked and planned once, with the acting rules
+added since turned off: :data:`BEFORE`, for agents over primitives) and ``plan`` (the
+behaviour before tracking, ``execution="plan"``, planned once). Columns: success rate; mean steps of
 the successful episodes, and of the episodes all executions solve (``both``);
 for ω-tasks the accepting visits per episode (rounds), and for ``FG a`` the
 exits from the held zone after first entering it and the final stretch inside
@@ -107,7 +107,8 @@ def compare(agents: dict[str, LTLAgent], env: str, task: str, formulas: list[str
         start = time.perf_counter()
         results[execution] = agent.run_tasks(
             formulas, seed=seed, timeout=timeout, progress=False,
-            execution="plan" if execution == "plan" else "tracked")
+            execution="plan" if execution == "plan" else "tracked",
+            replan_every=None if execution == "tracked" else 0)
         seconds[execution] = time.perf_counter() - start
     success = {e: (family_success(family, r)[0] if family is not None else r.success)
                for e, r in results.items()}

@@ -1,5 +1,7 @@
 """The LTL agent with the shipped LetterWorld weights, judged by the monitor."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -68,11 +70,56 @@ def test_replanning_and_random_paths_run(agent):
     assert replanned.success_rate >= 0.9 and random.success_rate >= 0.5
 
 
-@pytest.mark.parametrize("every", [0, -3, 2.5, True])
-def test_a_replan_schedule_below_one_step_is_refused(agent, every):
-    # 0 replanned never and a negative schedule never ended the rollout
+@pytest.mark.parametrize("every", [-3, 2.5, True])
+def test_a_replan_schedule_that_is_not_a_step_count_is_refused(agent, every):
+    # a negative schedule never ended the rollout
     with pytest.raises(ValueError, match="replan_every must be"):
         agent.run("F a", episodes=2, timeout=5, replan_every=every)
+
+
+def test_the_default_replan_schedule_is_the_envs_and_zero_plans_once(agent):
+    f, kw = "F(a & F(b & F(c & F d)))", dict(episodes=2, seed=1, timeout=40)
+    calls = []
+    plan_values = agent.plan_values
+
+    def count(run, **more):
+        before = len(calls)
+        run(f, **kw, **more)
+        return len(calls) - before
+
+    agent.plan_values = lambda obs: calls.append(len(obs)) or plan_values(obs)
+    try:
+        once = count(agent.run)  # LetterWorld plans once by default
+        assert count(agent.run, replan_every=0) == once
+        every_2 = count(agent.run, replan_every=2)
+        assert every_2 > once
+        scheduled = agent.derived(setup=dataclasses.replace(agent.setup, replan_every=2))
+        scheduled.plan_values = agent.plan_values
+        assert count(scheduled.run) == every_2
+        assert count(scheduled.run, replan_every=0) == once
+        assert count(scheduled.run, random_path=True) == count(agent.run, random_path=True)
+    finally:
+        del agent.plan_values
+
+
+def test_replans_on_schedule_are_for_routes_to_a_hold(agent):
+    # Scheduled replanning re-chooses the route to a hold with fresh values; a hold
+    # reached has nothing left to choose, and a real cycle keeps the order it was planned
+    # with (re-chosen mid-way, the order of GF a & GF b flipped and rounds were lost).
+    calls = []
+    plan_values = agent.plan_values
+    agent.plan_values = lambda obs: calls.append(len(obs)) or plan_values(obs)
+    try:
+        looped = agent.run_tasks(["GF a & GF l"], initial_state=_start(agent, (1, 3)),
+                                 timeout=75, replan_every=1)
+        in_cycle = len(calls)
+        del calls[:]
+        done = agent.run_tasks(["F(a & F l)"], initial_state=_start(agent, (1, 3)),
+                               timeout=75, replan_every=1)
+    finally:
+        del agent.plan_values
+    assert looped.accepting_visits[0] >= 3 and done.success.all()
+    assert in_cycle < 25 and len(calls) < 25  # not one per step of the 75
 
 
 def test_replanning_every_step_keeps_the_progress(agent):

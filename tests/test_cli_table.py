@@ -37,7 +37,7 @@ TABLE = [
      "argument --seed: expected an integer in 0..4294967295, got '-1'"),
     (["run", "letters", "F a", "--seed", "1e30"], 2, "in 0..4294967295, got '1e30'"),
     (["run", "letters", "F a", "--replan-every", "-2"], 2,
-     "argument --replan-every: expected an integer >= 1, got '-2'"),
+     "argument --replan-every: expected an integer >= 0, got '-2'"),
     (["run", "letters", "F a", "--sigma", "nan"], 2,
      "argument --sigma: expected a number in (0, 1], got 'nan'"),
     (["run", "letters", "F a", "--timeout", "-3"], 2,

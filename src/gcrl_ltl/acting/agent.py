@@ -342,7 +342,11 @@ class LTLAgent:
             seed: seeds the layouts (and the random paths of the ablation).
             timeout: env steps per episode (default: the env's).
             sigma: danger threshold σ of Fig. 5 (default: the env's).
-            replan_every: replan from the current state every h steps (Sec. 3.2).
+            replan_every: replan every episode from its current state every h steps
+                (Sec. 3.2); 0: plan once (and where the automaton leaves the plan);
+                default: the env's ``setup.replan_every`` (ZoneEnv 10, LetterWorld 0),
+                or 0 with ``replan_on_progress`` or ``random_path`` (the ablation follows
+                one random lasso).
             random_path: follow a random accepting lasso (ablation, App. F.3).
             replan_on_progress: replan an episode from its current state as soon as
                 it completes a step of its plan (checked every ``replan_every`` steps,
@@ -373,9 +377,11 @@ class LTLAgent:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
         if replan_every is not None and (isinstance(replan_every, bool)
                                          or int(replan_every) != replan_every
-                                         or replan_every < 1):
-            raise ValueError(f"replan_every must be a whole number of steps >= 1 (or None), "
-                             f"got {replan_every!r}")
+                                         or replan_every < 0):
+            raise ValueError(f"replan_every must be a whole number of steps >= 0 (0: plan "
+                             f"once; None: the agent's default), got {replan_every!r}")
+        if replan_every is None:
+            replan_every = 0 if replan_on_progress or random_path else self.setup.replan_every
         if execution not in ("tracked", "plan"):
             raise ValueError(f"execution must be 'tracked' or 'plan', got {execution!r}")
         if sigma is not None and not np.float32(sigma) > 0 or sigma is not None and sigma > 1:
@@ -387,7 +393,7 @@ class LTLAgent:
                                               self.setup.omega)
             else:
                 self.planner(f)
-        options = dict(timeout=timeout, sigma=sigma, replan_every=replan_every,
+        options = dict(timeout=timeout, sigma=sigma, replan_every=int(replan_every) or None,
                        random_path=random_path, replan_on_progress=replan_on_progress,
                        execution=execution, avoid_margin=avoid_margin)
         n = len(formulas)

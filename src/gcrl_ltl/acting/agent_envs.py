@@ -61,6 +61,7 @@ class AgentEnv:
         combines: the env takes Fig. 5's combined action ``s + t`` of two primitives
             when the danger rule fires (``Decision.combined``); a label model then
             shields Fig. 5's rule instead of replacing it (``reach_avoid(shield=)``).
+        replan_every: default schedule of replanning (``LTLAgent.run_tasks``; 0: once).
     """
 
     name: str
@@ -78,6 +79,7 @@ class AgentEnv:
     avoid_temperature: float = 0.0
     hold_approach: bool = True
     combines: bool = False
+    replan_every: int = 0
 
 
 def drawing(spec: EnvSpec) -> Callable[..., str]:
@@ -121,7 +123,8 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
                     timeout=int(timeout), exclusive=settings.exclusive,
                     position=spec.position, act=act, layout=spec.layout, draw=drawing(spec),
                     omega=settings.omega, action_scores=settings.action_scores,
-                    avoid_temperature=settings.avoid_temperature, combines=combines)
+                    avoid_temperature=settings.avoid_temperature, combines=combines,
+                    replan_every=settings.replan_every)
 
 
 def _acting(env: Any, combine: bool) -> Callable[[Any, Decision], Any]:

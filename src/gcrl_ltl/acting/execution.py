@@ -108,6 +108,23 @@ TARGET_LEAD: float | None = 0.5
 MEMORY = 16
 
 
+def on_the_way(arrays: plan_arrays.PlanArrays, ptr: np.ndarray) -> np.ndarray:
+    """bool ``[N]``: the episodes a replan on schedule is for, those whose plan leads to
+    a hold (a finite task, ``FG a``) and is not there yet.
+
+    Replanning re-chooses the route with the values at the current state (Sec. 3.2). A
+    hold reached has nothing left to choose; a real cycle (``GF a & GF b``) was chosen
+    together with its prefix for the whole loop (the lasso cost ``w(p) + ω·w(q)``), and
+    re-chosen mid-way its order flips: on ZoneEnv (``scripts/eval_execution.py``, 100
+    episodes) replanning every 10 steps took ``GF a & GF b`` from 4.04 to 3.87 rounds
+    per 1000 steps, 3.99 when only the prefix was replanned, and ``GF a & GF b & GF c``
+    from 2.26 to 2.16 / 2.18.
+    """
+    rows = np.arange(len(ptr))
+    loop_start = np.asarray(arrays.loop_start)
+    return (ptr < loop_start) & np.asarray(arrays.hold)[rows, loop_start]
+
+
 def tried_here(seen_xy: jax.Array, seen_action: jax.Array, xy: jax.Array,
                num_actions: int) -> jax.Array:
     """int32 ``[N, A]``: how often each action was taken at the current position ``xy``
@@ -453,7 +470,7 @@ def rollout(agent: Any, formulas: Sequence[str], state: Any, *, timeout: int, si
         only = deviated | np.asarray(carry.stuck) | (np.asarray(carry.progress)
                                                     & replan_on_progress)
         if replan_every and not replan_on_progress and t % every == 0:
-            only = np.ones(n, bool)
+            only = only | on_the_way(arrays, np.asarray(carry.ptr))
         if not only.any():
             continue
         letters = np.asarray(plan_arrays.letter_mask(carry.labels[t]))

@@ -65,8 +65,9 @@ def _common_run_args(parser: argparse.ArgumentParser) -> None:
                         help="seed of layouts and tasks (default: 0)")
     parser.add_argument("--sigma", type=fraction,
                         help="danger threshold σ in (0, 1] (default: the env's)")
-    parser.add_argument("--replan-every", type=integer(1), metavar="H",
-                        help="replan from the current state every H steps")
+    parser.add_argument("--replan-every", type=integer(0), metavar="H",
+                        help="replan every episode from its current state every H steps "
+                             "(0: plan once; default: the env's, ZoneEnv 10, LetterWorld 0)")
     parser.add_argument("--random-path", action="store_true",
                         help="follow a random accepting lasso (ablation)")
 

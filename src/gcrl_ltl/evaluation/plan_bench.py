@@ -18,7 +18,10 @@ against a longer safe one.
 The optimum (:mod:`gcrl_ltl.evaluation.plan_oracle`) is exact on LetterWorld and a lower
 bound on ZoneEnv. Variants (:data:`VARIANTS`), all on the same layouts and tasks:
 
-* ``planned``: the agent as shipped (plans once, at the initial state);
+* ``planned``: the agent as shipped (its env's replanning schedule,
+  ``setup.replan_every``: ZoneEnv replans every 10 steps, LetterWorld plans once);
+* ``once``: planning once, at the initial state (``replan_every=0``; the same as
+  ``planned`` where the agent plans once);
 * ``replan``: replanning after every completed sub-goal with the values at the
   current state (``replan_on_progress``);
 * ``periodic``: replanning every episode every ``check_every`` steps from its current
@@ -32,7 +35,7 @@ bound on ZoneEnv. Variants (:data:`VARIANTS`), all on the same layouts and tasks
 * ``fig5``: the danger rule of Fig. 5 on Q in place of the one-step label model
   (:attr:`~gcrl_ltl.acting.agent.LTLAgent.blocks_exactly`; agents that have one);
 * ``uniform``: every value a constant (uniform weights);
-* ``random``: a random accepting path (``random_path=True``, App. F.3).
+* ``random``: a random accepting path (``random_path=True``, App. F.3), drawn once.
 """
 
 from __future__ import annotations
@@ -57,7 +60,7 @@ from gcrl_ltl.evaluation.plan_oracle import (
 )
 from gcrl_ltl.goal_values.values import has_places
 
-VARIANTS = ("planned", "replan", "periodic", "pairwise", "pairwise_replan", "first:critic",
+VARIANTS = ("planned", "once", "replan", "periodic", "pairwise", "pairwise_replan", "first:critic",
             "first:goal_value", "const_gv", "fig5", "uniform", "random")
 """Planning variants, in the order they are run (module docstring)."""
 
@@ -222,10 +225,13 @@ def variant(base: LTLAgent, name: str, check_every: int) -> tuple[LTLAgent, dict
     or not available (𝒱(s, -1, g) for the paper's 𝒱)."""
     if name == "planned":
         return base, {}
+    if name == "once":
+        return None if base.setup.replan_every == 0 else (base, {"replan_every": 0})
     if name == "replan":
         return base, {"replan_on_progress": True, "replan_every": check_every}
     if name == "periodic":
-        return base, {"replan_every": check_every}
+        return None if base.setup.replan_every == check_every else (
+            base, {"replan_every": check_every})
     if name in ("pairwise", "pairwise_replan"):
         if not has_places(base.goal_value_spec):
             return None

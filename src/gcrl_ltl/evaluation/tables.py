@@ -121,7 +121,8 @@ def table_main(env_name: str, suite: str, description: str,
                         help="validation seed (default: %(default)s)")
     parser.add_argument("--layouts", choices=layout_splits.SPLITS, default="test",
                         help="layout split of the reported episodes (default: %(default)s)")
-    parser.add_argument("--replan-every", type=integer(1))
+    parser.add_argument("--replan-every", type=integer(0), metavar="H",
+                        help="replan every H steps (0: plan once; default: the agent's)")
     args = parser.parse_args(argv)
     if args.sigmas and args.val_seed == args.seed:
         parser.error("--val-seed must differ from --seed (σ is chosen on other episodes)")
