@@ -706,7 +706,7 @@ SPEC = EnvSpec(
     # Replanning every 10 steps from the current state (Sec. 3.2) leaves the Table 1 rows
     # as they are planning once and saves ≥ 15 % of the steps against a random path on
     # every choice family of `scripts/bench_plans.py --env zones` (planning once: `conj`
-    # 11.5 %, `danger` 12.7 %), at ~1.5x the wall time.
+    # 11.5 %, `danger` 12.7 %), at 1.2-2.3x a family's wall time there.
     agent=AgentSettings(sigma=0.92, exclusive=True, action_scores="policy",
                         combine_when_avoiding=True, primitive_temperature=1.5,
                         replan_every=10),

@@ -344,7 +344,7 @@ class LTLAgent:
             sigma: danger threshold σ of Fig. 5 (default: the env's).
             replan_every: replan every episode from its current state every h steps
                 (Sec. 3.2); 0: plan once (and where the automaton leaves the plan);
-                default: the env's ``setup.replan_every`` (ZoneEnv 10, LetterWorld 0),
+                default: the env's ``setup.replan_every`` (``AgentSettings``),
                 or 0 with ``replan_on_progress`` or ``random_path`` (the ablation follows
                 one random lasso).
             random_path: follow a random accepting lasso (ablation, App. F.3).

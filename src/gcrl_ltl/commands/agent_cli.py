@@ -67,7 +67,7 @@ def _common_run_args(parser: argparse.ArgumentParser) -> None:
                         help="danger threshold σ in (0, 1] (default: the env's)")
     parser.add_argument("--replan-every", type=integer(0), metavar="H",
                         help="replan every episode from its current state every H steps "
-                             "(0: plan once; default: the env's, ZoneEnv 10, LetterWorld 0)")
+                             "(0: plan once; default: the env's AgentSettings.replan_every)")
     parser.add_argument("--random-path", action="store_true",
                         help="follow a random accepting lasso (ablation)")
 
