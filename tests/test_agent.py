@@ -149,3 +149,11 @@ def test_batched_runs_keep_memory_bounded_and_give_the_same_episodes(agent):
     np.testing.assert_array_equal(whole.traces[:4], split.traces)
     with pytest.raises(ValueError, match="no episodes"):
         agent.run_tasks([], seed=0)
+
+
+def test_an_until_whose_left_side_is_an_eventually_is_done_right_to_left(agent):
+    # (F(k | f)) U g is met by reaching g and then k or f. Reaching f first leaves the
+    # agent to keep f until g, which it cannot (it left f, replanned, came back: 26 of
+    # 100 episodes timed out before stay exits were priced).
+    result = agent.run("(F(k | f)) U g", episodes=48, seed=0)
+    assert result.success.mean() >= 0.97, result.plans[0].describe()

@@ -265,3 +265,34 @@ def test_one_step_moves_from_the_current_state():
          for s, d, k, x in zip(g.edge_src, g.edge_dst, g.edge_kind, edge_w, strict=True)}
     assert w == {(None, None, "f"): pytest.approx(-np.log(0.8)), (None, "q", "f"): np.inf,
                  (None, "p", "e"): pytest.approx(-np.log(0.2)), ("p", "q", "f"): np.inf}
+
+
+def _plan_text(p) -> list[str]:
+    return [s.describe(p.props).split("   -> ")[0] for s in p.prefix]
+
+
+def test_a_move_that_keeps_one_region_while_reaching_another_is_a_last_resort():
+    # (F(k | f)) U g: after f the automaton's cheapest way on keeps f until g, which
+    # under exclusive labels needs a single step from f into g. With values that make
+    # that leg look cheap, the plan still goes to g first and to k or f after it.
+    from planner.planning.graph import STAY_EXIT_COST
+    from planner.planning.search import Planner
+
+    props = ("f", "g", "k")
+    near = lambda f, t: np.where(f < 0, 0.5, 0.99)  # noqa: E731
+    planner = Planner("(F(k | f)) U g", props, exclusive=True)
+    g = planner.graph
+    assert g.edge_stay_exit.any()
+    loop_keeps = g.loop_pos[g.edge_src] != 0
+    assert (g.edge_stay_exit == (loop_keeps & (g.edge_pos & ~g.loop_pos[g.edge_src] != 0))).all()
+    edge_w, _ = weights(g, near)
+    assert (edge_w[g.edge_stay_exit] >= STAY_EXIT_COST).all()
+    p = planner.plan(near)
+    reach = [s for s in p.prefix if s.kind == "reach"]
+    assert p.cost < STAY_EXIT_COST and reach[0].target_pos == 0b010, p.describe()
+    assert all(s.stay == 0 for s in reach), p.describe()
+    # without exclusive labels the regions may overlap: no move is a stay exit
+    assert not build_graph(g.automaton, exclusive=False).edge_stay_exit.any()
+    # where every plan keeps one region while reaching another, it is still planned
+    only = Planner("F(a & (a U b))", ("a", "b"), exclusive=True).plan(near)
+    assert only.cost >= STAY_EXIT_COST and _plan_text(only)[-1].endswith("stay: a")

@@ -43,6 +43,16 @@ g_i = −1 stands for "the current state" (unlabelled nodes). 𝒱 is clipped to
 [1e-6, 1]. An accepting node can also close its lasso by staying in its own
 self-loop forever (the *hold*, an empty cycle); the hold weighs the move from
 its label to the self-loop cube by the same rule.
+
+A *stay exit* is a move whose self-loop keeps a proposition p (the stay mask)
+while its target needs another one, g: the agent may not leave p before it is
+in g. Under ``exclusive`` the regions of p and g are disjoint, so the move
+succeeds only by a single step from p straight into g (neighbouring cells, or
+touching regions), which goal reaching does not aim for: ``F(k | f) U g``
+planned "reach f, then g keeping f", and the agent left f, replanned and came
+back until the timeout (26 % of LetterWorld episodes), where "reach g, then
+k or f" always works. Such a move weighs `STAY_EXIT_COST` on top of Eq. 6: it
+is planned only where no other plan is left (``F(a & (a U b))``).
 """
 
 from __future__ import annotations
@@ -60,6 +70,10 @@ Values = Callable[[np.ndarray, np.ndarray], np.ndarray]
 (``g_from = -1`` is the current state) to goal values ``[Q]`` in [0, 1]."""
 
 V_MIN = 1e-6
+
+STAY_EXIT_COST = -10.0 * float(np.log(V_MIN))
+"""Weight added to a stay exit (module docstring): ten legs at the smallest value, so
+any plan without one is preferred."""
 
 
 def _bit_indices(mask: int) -> list[int]:
@@ -119,6 +133,7 @@ class GBGraph:
         edge_pos, edge_neg: int64 ``[E]`` target region ψ.
         edge_kind: ``[E]`` str, ``'d'``, ``'e'`` or ``'f'`` (Fig. 4).
         edge_jump: bool ``[E]`` guard without positive literal (label inherited).
+        edge_stay_exit: bool ``[E]`` stay exits (module docstring; ``exclusive`` only).
         out_ptr: int32 ``[N + 1]`` CSR offsets of the out-edges.
         query_from, query_to: int32 ``[Q]`` distinct goal-value queries.
         base_weight: float64 ``[E + N]`` weight of the edges then of the holds
@@ -151,6 +166,7 @@ class GBGraph:
     edge_neg: np.ndarray
     edge_kind: np.ndarray
     edge_jump: np.ndarray
+    edge_stay_exit: np.ndarray
     out_ptr: np.ndarray
     query_from: np.ndarray
     query_to: np.ndarray
@@ -195,6 +211,12 @@ def _choose_loop(loops: list[Edge], label: Label, exclusive: bool, full: int) ->
             allowed |= (e.pos or full) & ~e.neg  # the single letters {p} the loop allows
         return Edge(usable[0].src, usable[0].src, 0, full & ~allowed)
     return min(usable, key=lambda e: ((e.pos.bit_count() + e.neg.bit_count()), e.pos, e.neg))
+
+
+def _stay_exit(loop: Edge | None, move: Edge) -> bool:
+    """Whether ``move`` out of a node with self-loop ``loop`` must keep a proposition
+    while reaching another one (a stay exit, module docstring)."""
+    return loop is not None and loop.pos != 0 and move.pos & ~loop.pos != 0
 
 
 def _fatal(b: Buchi, state: int) -> int:
@@ -381,6 +403,8 @@ def build_graph(b: Buchi, *, exclusive: bool = False, every_state: bool = False)
         edge_neg=_frozen([e.neg for _, _, e, _ in edges], np.int64),
         edge_kind=_frozen([k for _, _, _, k in edges], "<U1"),
         edge_jump=_frozen([e.pos == 0 for _, _, e, _ in edges], bool),
+        edge_stay_exit=_frozen([exclusive and _stay_exit(bld.node_loop[nodes[s]], e)
+                                for s, _, e, _ in edges], bool),
         out_ptr=_frozen(np.searchsorted(src, np.arange(len(nodes) + 1)), np.int32),
         query_from=_frozen([q[0] for q in query], np.int32),
         query_to=_frozen([q[1] for q in query], np.int32),
@@ -419,7 +443,7 @@ def weights(graph: GBGraph, values: Values | None = None) -> tuple[np.ndarray, n
     Returns:
         ``(edge_w, hold_w)``: float64 ``[E]`` and ``[N]``, in [0, ∞];
         ``hold_w[n]`` is the cost of staying forever in node ``n`` (∞ unless
-        ``n`` is accepting with a self-loop).
+        ``n`` is accepting with a self-loop). Stay exits weigh `STAY_EXIT_COST` more.
 
     Raises:
         ValueError: ``values`` returned the wrong shape or a non-finite value.
@@ -434,7 +458,8 @@ def weights(graph: GBGraph, values: Values | None = None) -> tuple[np.ndarray, n
             p = np.where(graph.term_avoid, 1.0 - np.clip(v, 0.0, 1.0), v)
             term_w = -np.log(np.clip(p, V_MIN, 1.0))
         np.maximum.at(w, graph.term_row, term_w)
-    return w[: graph.n_edges], w[graph.n_edges :]
+    edge_w = w[: graph.n_edges] + np.where(graph.edge_stay_exit, STAY_EXIT_COST, 0.0)
+    return edge_w, w[graph.n_edges :]
 
 
 def known_letter(graph: GBGraph, edge_w: np.ndarray, hold_w: np.ndarray,
