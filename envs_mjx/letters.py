@@ -489,7 +489,10 @@ SPEC = EnvSpec(
     # (`reach_avoid(relative=...)`), validation episodes choose σ = 0.90 over 0.95
     # (`python scripts/table1_letters.py --sigmas 0.9 0.95`: 0.999 vs 0.998 on validation
     # layouts; avoidance on test layouts 0.991 at 0.90).
-    agent=AgentSettings(sigma=0.90, exclusive=True, action_scores="q", avoid_temperature=0.05),
+    # Every action moves the agent to another cell of the torus, so it cannot hold a
+    # letter (`FG a`) but between two neighbouring cells of that letter: can_stay=False.
+    agent=AgentSettings(sigma=0.90, exclusive=True, action_scores="q", avoid_temperature=0.05,
+                        can_stay=False),
     presets=frozen(letters=frozen(_letters_preset())),
     families=frozen(
         partially_ordered=TaskFamily("eventually", 75, "Eventually_1_5_1_4", frozen(

@@ -69,6 +69,10 @@ class AgentSettings:
         default (Sec. 3.2's replanning; routes to a hold only,
         `gcrl_ltl.acting.execution.on_the_way`; 0: plans once, and replans only where
         the automaton leaves the plan).
+      can_stay: the agent can remain inside a proposition's region (brake and hold in a
+        zone or room); False where every action moves it elsewhere (LetterWorld's
+        cells), and the planner then keeps holds such as `FG a` as a last resort
+        (`planner.planning.graph`).
     """
 
     sigma: float
@@ -79,6 +83,7 @@ class AgentSettings:
     combine_when_avoiding: bool = False
     primitive_temperature: float = 1.0
     replan_every: int = 0
+    can_stay: bool = True
 
 
 @dataclasses.dataclass(frozen=True)

@@ -157,3 +157,11 @@ def test_an_until_whose_left_side_is_an_eventually_is_done_right_to_left(agent):
     # 100 episodes timed out before stay exits were priced).
     result = agent.run("(F(k | f)) U g", episodes=48, seed=0)
     assert result.success.mean() >= 0.97, result.plans[0].describe()
+
+
+def test_a_weak_until_is_settled_by_its_right_side_where_a_letter_cannot_be_held(agent):
+    # F((g W l) | F X b): g W l holds at an l, or in g kept forever, which LetterWorld's
+    # agent cannot do (every action moves it): it reached g, stepped off, replanned and
+    # came back until the timeout (0.850 of 100 episodes before holds were priced).
+    result = agent.run("F((g W l) | F X b)", episodes=48, seed=0)
+    assert result.success.mean() >= 0.97, result.plans[0].describe()

@@ -102,7 +102,7 @@ class _StubAgent:
     props = PROPS
 
     class setup:  # noqa: N801  (a namespace standing in for AgentSettings)
-        exclusive, omega = True, 5.0
+        exclusive, omega, can_stay = True, 5.0, True
 
     def __init__(self, values):
         self.values = values

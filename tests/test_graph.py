@@ -296,3 +296,25 @@ def test_a_move_that_keeps_one_region_while_reaching_another_is_a_last_resort():
     # where every plan keeps one region while reaching another, it is still planned
     only = Planner("F(a & (a U b))", ("a", "b"), exclusive=True).plan(near)
     assert only.cost >= STAY_EXIT_COST and _plan_text(only)[-1].endswith("stay: a")
+
+
+def test_where_the_agent_cannot_stay_a_hold_inside_a_region_is_a_last_resort():
+    # F((g W l) | F X b): reaching l or b settles it; reaching g leaves "keep g forever".
+    # Priced by Eq. 6 alone the hold costs nothing once in g; where every action leaves
+    # the region (can_stay=False) it costs STAY_EXIT_COST, and l or b is planned.
+    from planner.planning.graph import STAY_EXIT_COST
+    from planner.planning.search import Planner
+
+    formula, props = "F((g W l) | F X b)", ("b", "g", "l")
+    near_g = lambda f, t: np.where(t == 1, 0.99, 0.3)  # noqa: E731
+    stays = Planner(formula, props, exclusive=True).plan(near_g)
+    moves = Planner(formula, props, exclusive=True, can_stay=False)
+    assert stays.hold_stay == 0b010, stays.describe()
+    assert not Planner(formula, props, exclusive=True).graph.hold_in_place.any()
+    g = moves.graph
+    assert (g.hold_in_place == (g.accepting & (g.loop_pos != 0))).all() and g.hold_in_place.any()
+    p = moves.plan(near_g)
+    assert p.hold_stay == 0 and p.prefix[-1].target_pos in (0b001, 0b100), p.describe()
+    # FG g has no other plan: it is still planned, at the price of the hold
+    only = Planner("FG g", props, exclusive=True, can_stay=False).plan(near_g)
+    assert only.hold_stay == 0b010 and only.cost >= STAY_EXIT_COST

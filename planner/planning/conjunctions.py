@@ -475,20 +475,22 @@ def _checked_props(formula: str | Formula, props: tuple[str, ...] | None) -> tup
 
 def planner_for(formula: Spec, props: Sequence[str] | None = None, *,
                 exclusive: bool = False, omega: float = 5.0,
-                every_state: bool = False) -> Planner | ConjunctionPlanner:
+                every_state: bool = False, can_stay: bool = True
+                ) -> Planner | ConjunctionPlanner:
     """The exact :class:`Planner`, or a :class:`ConjunctionPlanner` for a large conjunction
     (an automaton always gets the exact one).
 
     Arguments and errors as for :class:`planner.planning.search.Planner` (``every_state``
-    only for the exact one).
+    and ``can_stay`` only for the exact one).
     """
     if isinstance(formula, Buchi):
         return Planner(formula, props, exclusive=exclusive, omega=omega,
-                       every_state=every_state)
+                       every_state=every_state, can_stay=can_stay)
     props = _props_of(formula, props)
     if is_large_conjunction(formula, props):
         return _conjunction_planner(formula, props, exclusive, omega)
-    return Planner(formula, props, exclusive=exclusive, omega=omega, every_state=every_state)
+    return Planner(formula, props, exclusive=exclusive, omega=omega, every_state=every_state,
+                   can_stay=can_stay)
 
 
 @lru_cache(maxsize=4096)

@@ -52,7 +52,11 @@ touching regions), which goal reaching does not aim for: ``F(k | f) U g``
 planned "reach f, then g keeping f", and the agent left f, replanned and came
 back until the timeout (26 % of LetterWorld episodes), where "reach g, then
 k or f" always works. Such a move weighs `STAY_EXIT_COST` on top of Eq. 6: it
-is planned only where no other plan is left (``F(a & (a U b))``).
+is planned only where no other plan is left (``F(a & (a U b))``). Where the
+agent cannot remain inside a region (``can_stay=False``: on LetterWorld every
+action moves to another cell), a hold that keeps a proposition forever (``FG a``,
+the ``G g`` branch of ``g W l``) weighs `STAY_EXIT_COST` more for the same
+reason: it succeeds only between two neighbouring cells of one letter.
 """
 
 from __future__ import annotations
@@ -134,6 +138,8 @@ class GBGraph:
         edge_kind: ``[E]`` str, ``'d'``, ``'e'`` or ``'f'`` (Fig. 4).
         edge_jump: bool ``[E]`` guard without positive literal (label inherited).
         edge_stay_exit: bool ``[E]`` stay exits (module docstring; ``exclusive`` only).
+        hold_in_place: bool ``[N]`` holds that keep a proposition forever, built with
+            ``can_stay=False`` (module docstring).
         out_ptr: int32 ``[N + 1]`` CSR offsets of the out-edges.
         query_from, query_to: int32 ``[Q]`` distinct goal-value queries.
         base_weight: float64 ``[E + N]`` weight of the edges then of the holds
@@ -167,6 +173,7 @@ class GBGraph:
     edge_kind: np.ndarray
     edge_jump: np.ndarray
     edge_stay_exit: np.ndarray
+    hold_in_place: np.ndarray
     out_ptr: np.ndarray
     query_from: np.ndarray
     query_to: np.ndarray
@@ -334,7 +341,8 @@ def _frozen(values, dtype) -> np.ndarray:
     return a
 
 
-def build_graph(b: Buchi, *, exclusive: bool = False, every_state: bool = False) -> GBGraph:
+def build_graph(b: Buchi, *, exclusive: bool = False, every_state: bool = False,
+                can_stay: bool = True) -> GBGraph:
     """Convert a Büchi automaton into G_B (Sec. 3.1).
 
     The automaton is trimmed first, so dead states never appear. Nodes that
@@ -348,6 +356,8 @@ def build_graph(b: Buchi, *, exclusive: bool = False, every_state: bool = False)
             state ``q`` and what it reaches (``state_node``), explored after the
             initial node's part, whose node ids and plans are unchanged: an agent
             that tracks the automaton plans from the state it is really in.
+        can_stay: the agent can remain inside a proposition's region; False prices
+            holds that keep one as a last resort (module docstring).
 
     Returns:
         The graph, node 0 initial.
@@ -405,6 +415,9 @@ def build_graph(b: Buchi, *, exclusive: bool = False, every_state: bool = False)
         edge_jump=_frozen([e.pos == 0 for _, _, e, _ in edges], bool),
         edge_stay_exit=_frozen([exclusive and _stay_exit(bld.node_loop[nodes[s]], e)
                                 for s, _, e, _ in edges], bool),
+        hold_in_place=_frozen([not can_stay and bool(accepting[i]) and lp is not None
+                               and lp.pos != 0 for i, lp in zip(nodes, loops, strict=True)],
+                              bool),
         out_ptr=_frozen(np.searchsorted(src, np.arange(len(nodes) + 1)), np.int32),
         query_from=_frozen([q[0] for q in query], np.int32),
         query_to=_frozen([q[1] for q in query], np.int32),
@@ -443,7 +456,8 @@ def weights(graph: GBGraph, values: Values | None = None) -> tuple[np.ndarray, n
     Returns:
         ``(edge_w, hold_w)``: float64 ``[E]`` and ``[N]``, in [0, ∞];
         ``hold_w[n]`` is the cost of staying forever in node ``n`` (∞ unless
-        ``n`` is accepting with a self-loop). Stay exits weigh `STAY_EXIT_COST` more.
+        ``n`` is accepting with a self-loop). Stay exits and holds in place weigh
+        `STAY_EXIT_COST` more.
 
     Raises:
         ValueError: ``values`` returned the wrong shape or a non-finite value.
@@ -459,7 +473,8 @@ def weights(graph: GBGraph, values: Values | None = None) -> tuple[np.ndarray, n
             term_w = -np.log(np.clip(p, V_MIN, 1.0))
         np.maximum.at(w, graph.term_row, term_w)
     edge_w = w[: graph.n_edges] + np.where(graph.edge_stay_exit, STAY_EXIT_COST, 0.0)
-    return edge_w, w[graph.n_edges :]
+    hold_w = w[graph.n_edges :] + np.where(graph.hold_in_place, STAY_EXIT_COST, 0.0)
+    return edge_w, hold_w
 
 
 def known_letter(graph: GBGraph, edge_w: np.ndarray, hold_w: np.ndarray,

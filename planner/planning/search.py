@@ -455,8 +455,9 @@ def _first_letter_nodes(graph: GBGraph) -> list[int]:
 
 @lru_cache(maxsize=128)
 def _prepare(spec: Spec, props: tuple[str, ...] | None, exclusive: bool,
-             every_state: bool = False) -> GBGraph:
-    """Parse, check, translate and convert once per (spec, props, exclusive, every_state).
+             every_state: bool = False, can_stay: bool = True) -> GBGraph:
+    """Parse, check, translate and convert once per (spec, props, exclusive, every_state,
+    can_stay).
 
     With ``every_state`` the task is executable when a lasso starts at the initial
     node or at the state after some first letter (an agent that reads the initial
@@ -466,7 +467,7 @@ def _prepare(spec: Spec, props: tuple[str, ...] | None, exclusive: bool,
     text = describe(spec)
     if is_empty(b):
         raise UnsatisfiableError(f"{text} is unsatisfiable: no behaviour satisfies it")
-    graph = build_graph(b, exclusive=exclusive, every_state=every_state)
+    graph = build_graph(b, exclusive=exclusive, every_state=every_state, can_stay=can_stay)
     starts = [0] + (_first_letter_nodes(graph) if every_state else [])
     if best_lasso(graph, *weights(graph), start=starts) is None:
         single = Buchi(b.props, b.n_states, b.init, b.accepting,
@@ -528,6 +529,8 @@ class Planner:
             (:func:`~planner.planning.graph.build_graph`), so that :meth:`start_nodes`
             can plan from wherever the automaton really is; the task is then refused
             only if no first letter leaves it executable.
+        can_stay: the agent can remain inside a proposition's region (False: holds
+            that keep one are a last resort, :mod:`planner.planning.graph`).
 
     Raises:
         LTLSyntaxError: the formula does not parse.
@@ -536,10 +539,10 @@ class Planner:
     """
 
     def __init__(self, formula: Spec, props: Sequence[str] | None = None, *,
-                 exclusive: bool = False, omega: float = 5.0, every_state: bool = False
-                 ) -> None:
+                 exclusive: bool = False, omega: float = 5.0, every_state: bool = False,
+                 can_stay: bool = True) -> None:
         self.graph = _prepare(formula, None if props is None else tuple(props), exclusive,
-                              every_state)
+                              every_state, can_stay)
         self.props = self.graph.props
         self.omega = float(omega)
         self.every_state = bool(every_state)

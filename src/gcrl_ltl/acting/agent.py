@@ -216,7 +216,7 @@ class LTLAgent:
         :class:`~planner.conjunctions.ConjunctionPlanner` for conjunctions too
         large for one automaton)."""
         return planner_for(formula, self.props, exclusive=self.setup.exclusive,
-                           omega=self.setup.omega)
+                           omega=self.setup.omega, can_stay=self.setup.can_stay)
 
     def _action_scores(self, obs: jax.Array) -> jax.Array:
         """``[N, P, A]`` how good each action is for each goal: Q, or ``log π`` (see AgentEnv)."""
@@ -390,7 +390,7 @@ class LTLAgent:
         for f in set(formulas):  # parse/translate/check every formula up front
             if execution == "tracked":
                 execution_mod.tracked_planner(f, self.props, self.setup.exclusive,
-                                              self.setup.omega)
+                                              self.setup.omega, self.setup.can_stay)
             else:
                 self.planner(f)
         options = dict(timeout=timeout, sigma=sigma, replan_every=int(replan_every) or None,

@@ -62,6 +62,8 @@ class AgentEnv:
             when the danger rule fires (``Decision.combined``); a label model then
             shields Fig. 5's rule instead of replacing it (``reach_avoid(shield=)``).
         replan_every: default schedule of replanning (``LTLAgent.run_tasks``; 0: once).
+        can_stay: the agent can remain inside a proposition's region (planner option,
+            ``envs_mjx.spec.AgentSettings``).
     """
 
     name: str
@@ -80,6 +82,7 @@ class AgentEnv:
     hold_approach: bool = True
     combines: bool = False
     replan_every: int = 0
+    can_stay: bool = True
 
 
 def drawing(spec: EnvSpec) -> Callable[..., str]:
@@ -124,7 +127,7 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
                     position=spec.position, act=act, layout=spec.layout, draw=drawing(spec),
                     omega=settings.omega, action_scores=settings.action_scores,
                     avoid_temperature=settings.avoid_temperature, combines=combines,
-                    replan_every=settings.replan_every)
+                    replan_every=settings.replan_every, can_stay=settings.can_stay)
 
 
 def _acting(env: Any, combine: bool) -> Callable[[Any, Decision], Any]:

@@ -152,11 +152,12 @@ def default_margin(sigma: float) -> float:
 
 
 @functools.lru_cache(maxsize=4096)  # a batch's distinct tasks (<= 4096 episodes)
-def tracked_planner(formula: str, props: tuple[str, ...], exclusive: bool,
-                    omega: float) -> tuple[Any, Tracker | None, np.ndarray | None]:
+def tracked_planner(formula: str, props: tuple[str, ...], exclusive: bool, omega: float,
+                    can_stay: bool = True) -> tuple[Any, Tracker | None, np.ndarray | None]:
     """``(planner, tracker, node_states)`` of a task for tracked execution; the tracker
     and node states are None for a task that is not tracked (a large conjunction)."""
-    p = planner_for(formula, props, exclusive=exclusive, omega=omega, every_state=True)
+    p = planner_for(formula, props, exclusive=exclusive, omega=omega, every_state=True,
+                    can_stay=can_stay)
     if not isinstance(p, Planner):
         return p, None, None
     t = tracker(p.graph.automaton, exclusive)
@@ -338,7 +339,7 @@ def plan_from(agent: Any, formulas: Sequence[str], obs: jax.Array, rows: np.ndar
             out.append(None)
             continue
         planner, trk, _ = tracked_planner(f, agent.props, agent.setup.exclusive,
-                                          agent.setup.omega)
+                                          agent.setup.omega, agent.setup.can_stay)
         values = per_episode[i]
         if trk is None:
             start = 0 if fallback_nodes is None else int(fallback_nodes[i])
@@ -363,7 +364,7 @@ def plan_from(agent: Any, formulas: Sequence[str], obs: jax.Array, rows: np.ndar
 
 
 def initial_rows(formulas: Sequence[str], letters: np.ndarray, props: tuple[str, ...],
-                 exclusive: bool, omega: float) -> np.ndarray:
+                 exclusive: bool, omega: float, can_stay: bool = True) -> np.ndarray:
     """int ``[N]``: each task's subset after the initial label.
 
     Raises:
@@ -373,7 +374,7 @@ def initial_rows(formulas: Sequence[str], letters: np.ndarray, props: tuple[str,
     rows = np.zeros(len(formulas), np.int64)
     dead: dict[str, list[int]] = {}
     for i, f in enumerate(formulas):
-        _, trk, _ = tracked_planner(f, props, exclusive, omega)
+        _, trk, _ = tracked_planner(f, props, exclusive, omega, can_stay)
         if trk is None:
             continue
         rows[i] = trk.step(0, int(letters[i]))
@@ -432,11 +433,12 @@ def rollout(agent: Any, formulas: Sequence[str], state: Any, *, timeout: int, si
     exclusive = setup.exclusive
     labels0 = jax.vmap(agent.env.labels)(state)
     letters = np.asarray(plan_arrays.letter_mask(labels0))
-    rows = initial_rows(formulas, letters, props, exclusive, setup.omega)
+    rows = initial_rows(formulas, letters, props, exclusive, setup.omega, setup.can_stay)
     plans = plan_from(agent, formulas, state.obs, rows, letters, np.ones(n, bool),
                       margin=margin, random_path=random_path, rng=rng)
     refuse_unplanned(formulas, plans, letters, props)
-    found = [tracked_planner(f, props, exclusive, setup.omega) for f in formulas]
+    found = [tracked_planner(f, props, exclusive, setup.omega, setup.can_stay)
+             for f in formulas]
     node_states = [ns for _, _, ns in found]
     tabs = tables([t for _, t, _ in found], (len(props) + 1) if exclusive else 1 << len(props))
     tracked = jnp.asarray([t is not None for _, t, _ in found])
