@@ -270,3 +270,21 @@ def test_training_smoke():
     env = ZoneEnv(**ZONE_SKILLS.train_overrides)
     policy, log = P.train_primitives(env, ZONE_SKILLS, cfg, log_every=1)
     assert log["env_steps"] == 256 and policy[0]["w"].shape == (16, 64)
+
+
+ANT_CPU_CHECKPOINT = P.CHECKPOINT_DIR / "ant_primitives_cpu"
+
+
+@pytest.mark.skipif(not ck.paths(ANT_CPU_CHECKPOINT)[0].exists(),
+                    reason="no CPU-trained Ant primitives")
+def test_the_cpu_trained_ant_primitives_walk_each_way():
+    # Re-run, not read off the sidecar: 4 starts of 120 steps per direction.
+    policy, meta = P.load_primitives(ANT_CPU_CHECKPOINT)
+    skills = P.skills_of(ant.Ant16Rooms)
+    env = ant.Ant16Rooms(**dict(skills.train_overrides))
+    steady = P.evaluate_primitives(policy, skills, env, steps=120, warmups=(50,), num_envs=4,
+                                   commands=P.single_commands())[50]
+    recorded = meta["velocities"]["temperature_1.0_from_step_50"]
+    for name in P.DIRECTIONS:
+        assert steady[name]["v_dir"] >= 0.5, (name, steady[name])
+        assert recorded[name]["v_dir"] >= 0.5, (name, recorded[name])

@@ -56,8 +56,11 @@ the metadata), so the choice between them is read off the sidecar.
 Ant, on the 2-core CPU (20 min, 3.9 M env steps, `runs/ant_primitives_cpu.json`):
 the deterministic policy stands still (|v| < 0.01 m/s for every command after 50
 steps) while the training return rises (−6 → 890 per 1000-step episode: the ant
-first learns to stay up at a low control cost). Brax's ant needs O(50 M) env steps
-to run, i.e. a GPU; no mixing measurement is meaningful before that.
+first learns to stay up at a low control cost). With 512 × 32 steps per update
+(`--set num_envs=512 rollout_len=32 minibatches=8`, 17.4 M env steps in 69 min,
+`checkpoints/ant_primitives_cpu.json`) it walks: 1.07–1.52 m/s along each axis, but
+with ~0.5 m/s of sideways drift and a fall within 300 steps in 19–41 % of the starts
+(README, *Environments*). Brax's ant needs O(50 M) env steps to run well, i.e. a GPU.
 """
 
 from __future__ import annotations
