@@ -57,7 +57,10 @@ def main(argv: list[str] | None = None) -> int:
 
     from gcrl_ltl import LTLAgent
 
-    agent = LTLAgent.load(args.agent or args.env)
+    try:
+        agent = LTLAgent.load(args.agent or args.env)
+    except (FileNotFoundError, ValueError) as err:  # a bad --agent: one line, no traceback
+        ap.error(str(err))
     rng = random.Random(args.seed)
     print(f"env {args.env}, {args.formulas} formulas of depth <= {args.depth}, "
           f"{args.episodes} episodes each, seed {args.seed}, device {jax.devices()[0]}")
