@@ -9,7 +9,7 @@ from toy_envs import ChainGoalEnv
 
 from gcrl_ltl.training import checkpoint as ck
 from gcrl_ltl.training import config as C
-from gcrl_ltl.training.train import run_ppo, train_goal_conditioned
+from gcrl_ltl.training.train import PlainProgress, run_ppo, train_goal_conditioned
 
 
 def test_preset_and_overrides():
@@ -148,6 +148,21 @@ def test_progress_fn_sees_every_update_and_logdir_gets_tensorboard_scalars(tmp_p
     assert [s for s, _ in seen] == [64, 128, 192]
     assert {"success_rate", "loss/total", "loss/entropy", "sps"} <= set(seen[0][1])
     assert any(p.name.startswith("events.out.tfevents") for p in (tmp_path / "tb").iterdir())
+
+
+def test_plain_progress_prints_a_line_at_most_every_interval_and_at_the_end(capsys):
+    quiet = PlainProgress(total=3, every_s=3600.0)
+    for k in range(3):
+        quiet.update(1)
+        quiet.set_postfix(sps=f"{100 * k}")
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("3/3 upd (100 %)") and "sps 200" in lines[0]
+    chatty = PlainProgress(total=4, initial=1, every_s=0.0)
+    for _ in range(3):
+        chatty.update(1)
+        chatty.set_postfix(loss="0.5")
+    assert [ln.split(" (")[0] for ln in capsys.readouterr().out.splitlines()] == [
+        "2/4 upd", "3/4 upd", "4/4 upd"]
 
 
 def test_gcsl_pipeline_end_to_end_on_letters(tmp_path):

@@ -104,7 +104,8 @@ def configure_train(parser: argparse.ArgumentParser) -> Handler:
                         help="output directory; never checkpoints/ unless named (default: runs)")
     parser.add_argument("--name", default=None, help="checkpoint name (default: ENV)")
     parser.add_argument("--resume", action="store_true", help="continue from the last save")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.add_argument("--no-progress", action="store_true",
+                        help="no progress bars: a plain line a minute instead (for logs)")
     parser.add_argument("--logdir", help="write TensorBoard scalars of every update there")
     parser.add_argument("--max-seconds", type=positive, default=None, metavar="S",
                         help="time box: after S seconds of updates the agent trained so far "
@@ -116,7 +117,7 @@ def configure_train(parser: argparse.ArgumentParser) -> Handler:
 
     def handler(args: argparse.Namespace) -> int:
         from gcrl_ltl.training.checkpoint import CorruptCheckpointError
-        from gcrl_ltl.training.train import TrainingDivergedError, train_goal_conditioned
+        from gcrl_ltl.training.train import LINES, TrainingDivergedError, train_goal_conditioned
 
         if args.skills:
             return _train_skills(args)
@@ -125,7 +126,8 @@ def configure_train(parser: argparse.ArgumentParser) -> Handler:
         try:
             path = train_goal_conditioned(args.env, args.preset, args.overrides,
                                           Path(args.out), resume=args.resume,
-                                          progress=not args.no_progress, name=args.name,
+                                          progress=LINES if args.no_progress else True,
+                                          name=args.name,
                                           logdir=args.logdir, max_seconds=args.max_seconds)
         except CorruptCheckpointError as e:  # the training state to resume from
             raise CommandFailed(str(e)) from None

@@ -53,9 +53,46 @@ def build_env(env_cfg: C.EnvConfig, on_reach: str = "terminate") -> GoalEnv:
                    goal_props=env_cfg.goal_props or None)
 
 
-def _progress(total: int, initial: int, enabled: bool):
+LINES = "lines"
+"""``progress=LINES``: instead of bars, a plain line at most every `LINE_EVERY_S`
+seconds (logs of long runs, ``gcrl-ltl train --no-progress``)."""
+LINE_EVERY_S = 60.0
+
+
+class PlainProgress:
+    """A progress bar's interface (``update``, ``set_postfix``, ``close``) that prints
+    ``done/total (pct), elapsed, the postfix`` as one line, at most every ``every_s``
+    seconds and at the end."""
+
+    def __init__(self, total: int, initial: int = 0, unit: str = "upd",
+                 every_s: float = LINE_EVERY_S, stream: Any = None) -> None:
+        self.total, self.n, self.unit, self.every_s = total, initial, unit, every_s
+        self.stream = stream
+        self.t0 = self.t_last = time.perf_counter()
+
+    def update(self, k: int = 1) -> None:
+        self.n += k
+
+    def set_postfix(self, **fields: Any) -> None:
+        now = time.perf_counter()
+        if now - self.t_last < self.every_s and self.n < self.total:
+            return
+        self.t_last = now
+        pct = 100.0 * self.n / max(self.total, 1)
+        extra = "".join(f", {k} {v}" for k, v in fields.items())
+        print(f"{self.n}/{self.total} {self.unit} ({pct:.0f} %), {now - self.t0:.0f} s{extra}",
+              file=self.stream or sys.stdout, flush=True)
+
+    def close(self) -> None:
+        pass
+
+
+def _progress(total: int, initial: int, enabled: bool | str):
+    """A tqdm bar (True), plain lines (`LINES`) or nothing (False)."""
     if not enabled:
         return None
+    if enabled == LINES:
+        return PlainProgress(total, initial)
     from tqdm.auto import tqdm
 
     return tqdm(total=total, initial=initial, unit="upd", dynamic_ncols=True)
@@ -66,7 +103,7 @@ def run_ppo(
     cfg: C.TrainConfig,
     state_path: Path | None = None,
     resume: bool = False,
-    progress: bool = True,
+    progress: bool | str = True,
     stop_after: int | None = None,
     trainer: Trainer | None = None,
     progress_fn: ProgressFn | None = None,
@@ -79,7 +116,7 @@ def run_ppo(
         cfg: configuration (``cfg.ppo`` is used here).
         state_path: where the training state is saved (None: never).
         resume: continue from ``state_path`` if it exists (see :func:`check_resumable`).
-        progress: show a tqdm bar with SPS and success rate.
+        progress: show a tqdm bar with SPS and success rate (`LINES`: plain lines).
         stop_after: stop (after saving) once this many updates are done in total; for
             time-boxed runs and tests.
         trainer: a trainer already built for ``(env, cfg.ppo)`` (reuses its compilation).
@@ -118,7 +155,7 @@ def flat_metrics(metrics: Any, prefix: str = "") -> dict[str, float]:
 def run_updates(
     trainer: Any, num_updates: int, steps_per_update: int, cfg: C.TrainConfig,
     key: jax.Array, state_path: Path | None = None, resume: bool = False,
-    progress: bool = True, stop_after: int | None = None,
+    progress: bool | str = True, stop_after: int | None = None,
     progress_fn: ProgressFn | None = None, keep_last_good: bool = True,
     max_seconds: float | None = None,
 ) -> tuple[Any, dict[str, Any]]:
@@ -216,7 +253,7 @@ def run_updates(
 
 
 def run_gcsl(env: Any, cfg: C.TrainConfig, state_path: Path | None = None,
-             resume: bool = False, progress: bool = True, stop_after: int | None = None,
+             resume: bool = False, progress: bool | str = True, stop_after: int | None = None,
              progress_fn: ProgressFn | None = None, max_seconds: float | None = None):
     """Train with GCSL (Alg. 2, :mod:`gcrl_ltl.training.gcsl`) on a resample-mode goal env.
 
@@ -328,7 +365,7 @@ def check_resumable(saved: dict[str, Any], now: dict[str, Any], path: Any) -> No
 
 
 def run_goal_value(env_resample: Any, trainer: Trainer, params: dict[str, Any],
-                   cfg: C.TrainConfig, progress: bool = True) -> tuple[Any, dict[str, Any]]:
+                   cfg: C.TrainConfig, progress: bool | str = True) -> tuple[Any, dict[str, Any]]:
     """Regress 𝒱 on goal-chasing trajectories of the trained policy (see ``goal_value_train``).
 
     Returns:
@@ -416,7 +453,7 @@ def train_goal_conditioned(
     overrides: Sequence[str] = (),
     out_dir: str | Path = "runs",
     resume: bool = False,
-    progress: bool = True,
+    progress: bool | str = True,
     name: str | None = None,
     stop_after: int | None = None,
     progress_fn: ProgressFn | None = None,
@@ -431,7 +468,8 @@ def train_goal_conditioned(
         overrides: ``key=value`` strings (see :mod:`gcrl_ltl.training.config`).
         out_dir: directory of ``<name>.npz/.json`` and of the training state.
         resume: continue from ``<out>/<name>.train.npz`` if present.
-        progress: tqdm progress bars.
+        progress: tqdm progress bars; `LINES`: a plain line a minute instead (logs);
+            False: nothing.
         name: checkpoint name (default: ``env_name``).
         stop_after: stop PPO after this many updates (the training state is saved; no
             final checkpoint); resume later with ``resume=True``.
