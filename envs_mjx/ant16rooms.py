@@ -676,7 +676,7 @@ SPEC = EnvSpec(
     # One high-level action = one env step of a mix of the primitives (16 actions); when
     # avoiding, the blocked goal action is taken (a sum of two gaits' torques is no gait).
     agent=AgentSettings(sigma=0.9, exclusive=True, action_scores="policy",
-                        combine_when_avoiding=False, primitive_temperature=1.0),
+                        combine_when_avoiding=False, primitive_temperature=None),
     presets=frozen(
         ant16rooms=frozen(_ant_preset(num_envs=256, buffer_size=3_000_000, eval_envs=512)),
         ant16rooms_cpu=frozen(_ant_preset(num_envs=64, buffer_size=1_000_000,

@@ -64,7 +64,9 @@ class AgentSettings:
       omega: ω of the lasso cost `w(p) + ω·w(q)`.
       combine_when_avoiding: continuous envs over primitives take Fig. 5's
         combined action "s + t" when avoiding; discrete envs take `t`.
-      primitive_temperature: action scale of the primitives when acting.
+      primitive_temperature: action scale of the primitives when acting; None: the
+        scale the agent was trained with (its checkpoint's `env.primitive_temperature`,
+        `AgentSettings.acting_temperature`).
       replan_every: the agent replans from the current state every this many steps by
         default (Sec. 3.2's replanning; routes to a hold only,
         `gcrl_ltl.acting.execution.on_the_way`; 0: plans once, and replans only where
@@ -81,9 +83,13 @@ class AgentSettings:
     avoid_temperature: float = 0.0
     omega: float = 5.0
     combine_when_avoiding: bool = False
-    primitive_temperature: float = 1.0
+    primitive_temperature: float | None = 1.0
     replan_every: int = 0
     can_stay: bool = True
+
+    def acting_temperature(self, trained: float) -> float:
+        """The primitives' action scale when acting, for an agent trained at ``trained``."""
+        return trained if self.primitive_temperature is None else self.primitive_temperature
 
 
 @dataclasses.dataclass(frozen=True)

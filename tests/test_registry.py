@@ -61,3 +61,13 @@ def test_presets_and_families_are_declared_once():
     assert len(C.presets()) == sum(len(s.presets) for s in envs_mjx.specs())
     declared = [f for s in envs_mjx.specs() for f in s.families]
     assert len(declared) == len(set(declared))
+
+
+def test_the_ant_acts_at_the_primitive_temperature_it_was_trained_with():
+    from gcrl_ltl.acting.agent_envs import agent_env
+
+    assert envs_mjx.spec("ant16rooms").agent.acting_temperature(0.7) == 0.7
+    assert envs_mjx.spec("zones").agent.acting_temperature(1.25) == 1.5  # the reference's
+    setup = agent_env("ant16rooms", gamma=0.99, timeout=1000, primitives="ant_primitives_cpu",
+                      trained_temperature=0.7)
+    assert setup.env.temperature == 0.7

@@ -95,7 +95,8 @@ def drawing(spec: EnvSpec) -> Callable[..., str]:
 
 
 def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: float,
-              timeout: int, primitives: str | None = None, **overrides: Any) -> AgentEnv:
+              timeout: int, primitives: str | None = None,
+              trained_temperature: float | None = None, **overrides: Any) -> AgentEnv:
     """The agent's view of environment ``name`` (settings from its spec).
 
     Args:
@@ -104,6 +105,9 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
         gamma: discount of the reported return (the checkpoint's training γ).
         timeout: default episode length (the checkpoint's).
         primitives: primitive-skill checkpoint (name or path) the agent acts through.
+        trained_temperature: the primitives' action scale in training (the checkpoint's),
+            which the agent acts with where its spec names none
+            (``AgentSettings.acting_temperature``).
         **overrides: env config fields to change (e.g. ``layout_pool_seed``). Envs
             with layout splits (``spec.layout_splits``) are evaluated on held-out
             layouts, ``layout_split="test"``, unless this names another split.
@@ -116,8 +120,9 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
     if primitives:
         from gcrl_ltl.training.primitives import PrimitiveActionEnv
 
+        trained = 1.0 if trained_temperature is None else float(trained_temperature)
         env = PrimitiveActionEnv.from_checkpoint(base, resolve(primitives),
-                                                 settings.primitive_temperature)
+                                                 settings.acting_temperature(trained))
     else:
         env = base
     combines = bool(primitives) and settings.combine_when_avoiding
@@ -174,7 +179,9 @@ def load(name_or_path: str, **overrides: Any) -> tuple[Checkpoint, AgentEnv]:
     config = meta.get("config", {})
     setup = agent_env(env_name, meta.get("env_config"), gamma=training_gamma(config),
                       timeout=int(meta["episode_length"]),
-                      primitives=config.get("env", {}).get("primitives"), **overrides)
+                      primitives=config.get("env", {}).get("primitives"),
+                      trained_temperature=config.get("env", {}).get("primitive_temperature"),
+                      **overrides)
     _check_fit(meta, setup.env, path)
     _check_shapes(meta, ckpt.params, path)
     return ckpt, setup

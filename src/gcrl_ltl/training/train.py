@@ -339,7 +339,8 @@ def _acting_setup(env_name: str, cfg: C.TrainConfig) -> Any:
              if envs_mjx.spec(env_name).layout_splits else {})
     return agent_envs.agent_env(env_name, config, gamma=C.learner(cfg).gamma,
                                 timeout=cfg.env.episode_length,
-                                primitives=cfg.env.primitives, **split)
+                                primitives=cfg.env.primitives,
+                                trained_temperature=cfg.env.primitive_temperature, **split)
 
 
 AFTER_TRAINING = ("goal_value.", "next_labels.")
@@ -520,7 +521,8 @@ def train_goal_conditioned(
             return ck.paths(state_path)[0]
         # 𝒱 data at the temperature the agent acts with (the spec's agent settings), since
         # 𝒱 predicts the agent's returns, not the training policy's.
-        acting = envs_mjx.spec(env_name).agent.primitive_temperature
+        acting = envs_mjx.spec(env_name).agent.acting_temperature(
+            cfg.env.primitive_temperature)
         env_resample = build_env(dataclasses.replace(cfg.env, primitive_temperature=acting)
                                  if cfg.env.primitives else cfg.env, on_reach="resample")
         gv_params, gv_log = run_goal_value(env_resample, trainer, ts.params, cfg, progress)
