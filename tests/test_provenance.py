@@ -56,8 +56,16 @@ def test_sidecar_is_the_metadata_inside_the_npz(sidecar):
     assert json.loads(sidecar.read_text()) == ck.read_metadata(sidecar.with_suffix(".npz"))
 
 
-def test_a_training_run_records_provenance(tmp_path):
+def test_a_training_run_records_provenance(tmp_path, monkeypatch):
+    from gcrl_ltl.training import train as T
     from gcrl_ltl.training.train import train_goal_conditioned
+
+    # the checkout moves on while the run trains: the sidecar names the code it started with
+    head = {"git_commit": "a" * 40, "source_state": "clean"}
+    monkeypatch.setattr(T, "source_revision", lambda: dict(head))
+
+    def commit_meanwhile(step, metrics):
+        head["git_commit"] = "b" * 40
 
     overrides = ["ppo.num_envs=8", "ppo.rollout_len=8", "ppo.total_steps=64",
                  "ppo.minibatches=2", "ppo.epochs=1", "ppo.policy_hidden=16",
@@ -68,10 +76,11 @@ def test_a_training_run_records_provenance(tmp_path):
                  "goal_value.head=sigmoid", "goal_value.first_step=critic",
                  "eval.num_envs=8"]
     path = train_goal_conditioned("letters", overrides=overrides, out_dir=tmp_path,
-                                  progress=False)
+                                  progress=False, progress_fn=commit_meanwhile)
     prov = ck.provenance(ck.read_metadata(path))
     assert all(prov[k] not in (None, "") for k in ck.PROVENANCE_FIELDS)
     assert prov["command"].startswith("gcrl-ltl train letters")
+    assert prov["git_commit"] == "a" * 40
 
 
 def test_a_copy_without_git_reports_the_launchers_revision(monkeypatch, tmp_path):

@@ -486,6 +486,9 @@ def train_goal_conditioned(
         Path of the final ``.npz`` (or of the training state if stopped early).
     """
     t_start = time.perf_counter()
+    # the code this process runs: a checkout that moves on during a long run must not
+    # relabel it with a later commit
+    started_with = versions()
     cfg = C.get_preset(preset or C.default_preset(env_name), env_name)
     cfg = C.apply_overrides(cfg, overrides)
     if cfg.env.name != env_name:
@@ -575,7 +578,7 @@ def train_goal_conditioned(
             "curve": log["curve"],
         },
         "evaluation": evaluation,
-        "versions": versions(),
+        "versions": started_with,
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
     return ck.save_checkpoint(out / name, params, meta, goal_vectors=env.goal_vectors)
