@@ -204,3 +204,16 @@ def test_plot_ant16rooms(tmp_path):
     path = plot_ant16rooms(A.maze_layout(), xy, tmp_path / "maze.png", "F room_0_2")
     assert (tmp_path / "maze.png").stat().st_size > 1000 and path.endswith("maze.png")
     plot_ant16rooms({}, xy, tmp_path / "default.png")
+
+
+def test_the_cpu_trained_agent_takes_the_route_without_the_obstacle():
+    # φ1 = F(room_0_2 | room_2_0) from room (0, 0): the way to (2, 0) passes the obstacle of
+    # room (1, 0), and the learned 𝒱 makes the planner choose (0, 2). Success is the
+    # monitor's verdict on the 4 trajectories (the 200-episode rate is 0.61, the sidecar's).
+    from gcrl_ltl import LTLAgent
+
+    agent = LTLAgent.load("ant16rooms_cpu")
+    result = agent.run("F(room_0_2 | room_2_0)", episodes=4, seed=0)
+    first = {p.prefix[0].describe(p.props).split()[1] for p in result.plans if p.prefix}
+    assert first == {"room_0_2"}, first
+    assert result.success.sum() >= 1, result.success

@@ -93,7 +93,7 @@ class PlanStep:
         target = _cube_text(self.target_pos, self.target_neg, props)
         stay = _names(self.stay, props)
         if self.leave_costs:
-            why = {p: ("dead end" if d == np.inf else f"+{d:.2f}") for p, d in self.leave_costs}
+            why = {p: ("dead end" if d == np.inf else f"{d:+.2f}") for p, d in self.leave_costs}
             avoid = ", ".join(f"{props[p]} ({why[p]})" for p in _bit_indices(self.avoid)
                               if p in why) or "-"
             fatal = [props[p] for p in _bit_indices(self.avoid) if p not in why]
