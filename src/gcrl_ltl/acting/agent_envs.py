@@ -96,7 +96,7 @@ def drawing(spec: EnvSpec) -> Callable[..., str]:
 
 def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: float,
               timeout: int, primitives: str | None = None,
-              trained_temperature: float | None = None, **overrides: Any) -> AgentEnv:
+              trained_temperature: float = 1.0, **overrides: Any) -> AgentEnv:
     """The agent's view of environment ``name`` (settings from its spec).
 
     Args:
@@ -120,9 +120,8 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
     if primitives:
         from gcrl_ltl.training.primitives import PrimitiveActionEnv
 
-        trained = 1.0 if trained_temperature is None else float(trained_temperature)
-        env = PrimitiveActionEnv.from_checkpoint(base, resolve(primitives),
-                                                 settings.acting_temperature(trained))
+        env = PrimitiveActionEnv.from_checkpoint(
+            base, resolve(primitives), settings.acting_temperature(float(trained_temperature)))
     else:
         env = base
     combines = bool(primitives) and settings.combine_when_avoiding
@@ -180,7 +179,7 @@ def load(name_or_path: str, **overrides: Any) -> tuple[Checkpoint, AgentEnv]:
     setup = agent_env(env_name, meta.get("env_config"), gamma=training_gamma(config),
                       timeout=int(meta["episode_length"]),
                       primitives=config.get("env", {}).get("primitives"),
-                      trained_temperature=config.get("env", {}).get("primitive_temperature"),
+                      trained_temperature=config.get("env", {}).get("primitive_temperature", 1.0),
                       **overrides)
     _check_fit(meta, setup.env, path)
     _check_shapes(meta, ckpt.params, path)

@@ -64,10 +64,8 @@ class PlainProgress:
     ``done/total (pct), elapsed, the postfix`` as one line, at most every ``every_s``
     seconds and at the end."""
 
-    def __init__(self, total: int, initial: int = 0, unit: str = "upd",
-                 every_s: float = LINE_EVERY_S, stream: Any = None) -> None:
-        self.total, self.n, self.unit, self.every_s = total, initial, unit, every_s
-        self.stream = stream
+    def __init__(self, total: int, initial: int = 0, every_s: float = LINE_EVERY_S) -> None:
+        self.total, self.n, self.every_s = total, initial, every_s
         self.t0 = self.t_last = time.perf_counter()
 
     def update(self, k: int = 1) -> None:
@@ -80,8 +78,8 @@ class PlainProgress:
         self.t_last = now
         pct = 100.0 * self.n / max(self.total, 1)
         extra = "".join(f", {k} {v}" for k, v in fields.items())
-        print(f"{self.n}/{self.total} {self.unit} ({pct:.0f} %), {now - self.t0:.0f} s{extra}",
-              file=self.stream or sys.stdout, flush=True)
+        print(f"{self.n}/{self.total} upd ({pct:.0f} %), {now - self.t0:.0f} s{extra}",
+              flush=True)
 
     def close(self) -> None:
         pass
@@ -522,7 +520,7 @@ def train_goal_conditioned(
                                    progress_fn=progress_fn, max_seconds=max_seconds)
         if log["updates"] < cfg.ppo.num_updates and "stopped" not in log:
             return ck.paths(state_path)[0]
-        # 𝒱 data at the temperature the agent acts with (the spec's agent settings), since
+        # 𝒱 data at the temperature the agent acts with (the spec's, or the trained one), since
         # 𝒱 predicts the agent's returns, not the training policy's.
         acting = envs_mjx.spec(env_name).agent.acting_temperature(
             cfg.env.primitive_temperature)
