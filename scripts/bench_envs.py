@@ -8,14 +8,22 @@ random action per instance:
   alone);
 * `env`: the env's `step` (ZoneEnv: physics + wall clamp + sensors + lidar;
   Ant16Rooms: physics + health and NaN checks + observation) and `labels`;
-* `env+reset`: the same inside `gcrl_ltl.rl.wrappers.EpisodeWrapper`, which
-  computes a fresh reset (layout, observation) every step and selects it on
-  `done` (with `--episode-length` steps per episode);
+* `env+reset`: the same inside `gcrl_ltl.rl.wrappers.EpisodeWrapper` as the
+  trainers step it (`batched_step`: `step_batch` computes the fresh reset, layout
+  and observation, of the ended episodes only), with `--episode-length` steps per
+  episode and the episodes' step counters spread over it, so that about
+  batch / episode-length episodes end at every step;
+* `env+reset (every)`: the wrapper's per-instance `step` vmapped, which computes a
+  fresh reset for every instance every step and selects it on `done`;
 * with `--sort-shuffle` (ZoneEnv), also `env+reset (sort)`: the reset shuffling the
   zones with `jax.random.permutation`'s batched sort, as before
   `envs_mjx.zones.permutation` (the same layouts).
 
-Prints env steps/s of each (best of 3 interleaved rounds) and the ratios.
+Prints env steps/s of each (best of 3 interleaved rounds, `--repeats`) and the
+ratios to `bare` as the median and quartiles of the per-round ratios: every round
+times each loop once, back to back, so a change of the CPU's load between rounds
+(this project's shared 2-core machine) cancels in a round's ratio, while the ratio
+of two bests can pair a quiet round of one loop with a busy round of the other.
 With `--variants`, also the bare physics of the alternatives that the env's
 MJX settings were chosen against (ZoneEnv: walls as joint limits or as boxes
 in contact, solvers, integrators; Ant16Rooms: which geoms collide with the
@@ -25,6 +33,7 @@ Usage:
 
     python scripts/bench_envs.py --batch 1024 4096 16384 --steps 20
     python scripts/bench_envs.py --batch 1024 --repeats 5 --sort-shuffle
+    python scripts/bench_envs.py --batch 1024 --repeats 25 --steps 50 --episode-length 100
     python scripts/bench_envs.py --batch 4096 --variants
     python scripts/bench_envs.py --env ant16rooms --batch 1024 4096 --steps 10
     python scripts/bench_envs.py --env ant16rooms --batch 1024 --variants
@@ -43,7 +52,7 @@ from mujoco import mjx
 
 from envs_mjx.ant16rooms import Ant16Rooms, inside_boxes
 from envs_mjx.zones import ZoneEnv
-from gcrl_ltl.rl.wrappers import EpisodeWrapper
+from gcrl_ltl.rl.wrappers import STEPS, EpisodeWrapper, batched_step
 
 REPEATS = 3
 """Default timed rounds (`--repeats`); each round times every loop once
@@ -61,18 +70,34 @@ def _compile_scan(step_fn, carry, actions: jax.Array, steps: int):
     return lambda: jax.block_until_ready(run(carry))
 
 
-def _best_rates(loops: dict, actions: jax.Array, steps: int,
-                repeats: int = REPEATS) -> dict[str, float]:
-    """Env steps/s of each `(step_fn, carry)` loop, best of `repeats` interleaved rounds."""
+def _round_rates(loops: dict, actions: jax.Array, steps: int,
+                 repeats: int = REPEATS) -> dict[str, np.ndarray]:
+    """Env steps/s of each `(step_fn, carry)` loop in each of `repeats` interleaved
+    rounds (every loop timed once per round): ``{name: float[repeats]}``."""
     batch = actions.shape[0]
     runs = {name: _compile_scan(fn, carry, actions, steps) for name, (fn, carry) in loops.items()}
-    best = dict.fromkeys(runs, float("inf"))
-    for _ in range(repeats):
+    rates = {name: np.zeros(repeats) for name in runs}
+    for r in range(repeats):
         for name, run in runs.items():
             start = time.perf_counter()
             run()
-            best[name] = min(best[name], time.perf_counter() - start)
-    return {name: batch * steps / t for name, t in best.items()}
+            rates[name][r] = batch * steps / (time.perf_counter() - start)
+    return rates
+
+
+def _best_rates(loops: dict, actions: jax.Array, steps: int,
+                repeats: int = REPEATS) -> dict[str, float]:
+    """Env steps/s of each `(step_fn, carry)` loop, best of `repeats` interleaved rounds."""
+    return {name: float(r.max()) for name, r in _round_rates(loops, actions, steps,
+                                                              repeats).items()}
+
+
+def paired_ratio(rates: np.ndarray, baseline: np.ndarray) -> tuple[float, float, float]:
+    """Median and quartiles over rounds of ``rates / baseline`` (both ``float[R]``, the
+    same rounds): each round's ratio compares two loops timed back to back, so a load
+    that changes between rounds cancels, unlike a ratio of the two bests."""
+    q25, q50, q75 = np.quantile(np.asarray(rates) / np.asarray(baseline), [0.25, 0.5, 0.75])
+    return float(q50), float(q25), float(q75)
 
 
 def _bare_step(model: mjx.Model, n_substeps: int):
@@ -170,9 +195,10 @@ def _traced_with_sort_shuffle(step_fn):
     return step
 
 
-def bench(batch: int, steps: int, episode_length: int, seed: int,
-          repeats: int, env_name: str = "zones", sort_shuffle: bool = False) -> dict[str, float]:
-    """Env steps/s of the three loops (four with ``sort_shuffle``) at one batch size."""
+def bench(batch: int, steps: int, episode_length: int, seed: int, repeats: int,
+          env_name: str = "zones", sort_shuffle: bool = False) -> dict[str, np.ndarray]:
+    """Env steps/s of the four loops (five with ``sort_shuffle``) at one batch size, per
+    interleaved round (`_round_rates`)."""
     env = make_env(env_name)
     model = env.mjx_model
     key_reset, key_act = jax.random.split(jax.random.PRNGKey(seed))
@@ -193,16 +219,25 @@ def bench(batch: int, steps: int, episode_length: int, seed: int,
     else:
         states = jax.jit(jax.vmap(env.reset))(keys)
         wstates = jax.jit(jax.vmap(wrapped.reset))(keys)
+    spread = jax.random.randint(key_act, (batch,), 0, episode_length).astype(jnp.int32)
+    wstates = wstates.replace(info={**wstates.info, STEPS: spread})
     zero = jnp.zeros(batch, jnp.int32)
+
+    def batched_with_labels(carry, a):
+        s, count = carry
+        s = batched_step(wrapped)(s, a)
+        return s, count + jax.vmap(env.labels)(s).sum(-1)
+
     loops = {
         "bare": (jax.vmap(_bare_step(model, env.config.n_substeps)), states.pipeline_state),
         "env": (jax.vmap(with_labels(env)), (states, zero)),
-        "env+reset": (jax.vmap(with_labels(wrapped)), (wstates, zero)),
+        "env+reset": (batched_with_labels, (wstates, zero)),
+        "env+reset (every)": (jax.vmap(with_labels(wrapped)), (wstates, zero)),
     }
     if sort_shuffle and env_name == "zones":
         loops["env+reset (sort)"] = (_traced_with_sort_shuffle(jax.vmap(with_labels(wrapped))),
                                      (wstates, zero))
-    return _best_rates(loops, actions, steps, repeats)
+    return _round_rates(loops, actions, steps, repeats)
 
 
 def main() -> None:
@@ -235,16 +270,24 @@ def main() -> None:
             for name, rate in variants(batch, args.steps, args.seed, args.repeats).items():
                 print(f"batch {batch:>6}  {name:<44} {rate:>9.0f} env steps/s", flush=True)
         return
-    print(f"{'batch':>6} {'bare':>10} {'env':>10} {'env+reset':>10} {'env/bare':>9} "
-          f"{'env+reset/bare':>15}   (env steps/s)")
+    print(f"{'batch':>6} {'bare':>10} {'env':>10} {'env+reset':>10} {'env/bare':>18} "
+          f"{'env+reset/bare':>18}   (env steps/s: best round; ratios: median [quartiles] "
+          f"of the {args.repeats} rounds' paired ratios; episodes of {args.episode_length} "
+          "steps)")
     for batch in args.batch:
-        r = bench(batch, args.steps, args.episode_length, args.seed, args.repeats, args.env,
-                  args.sort_shuffle)
-        print(f"{batch:>6} {r['bare']:>10.0f} {r['env']:>10.0f} {r['env+reset']:>10.0f} "
-              f"{r['env'] / r['bare']:>9.2f} {r['env+reset'] / r['bare']:>15.2f}", flush=True)
-        if "env+reset (sort)" in r:
-            print(f"{'':>6} env+reset with the sort shuffle: {r['env+reset (sort)']:.0f} env "
-                  f"steps/s, {r['env+reset (sort)'] / r['bare']:.2f} x bare", flush=True)
+        rounds = bench(batch, args.steps, args.episode_length, args.seed, args.repeats,
+                       args.env, args.sort_shuffle)
+        best = {name: r.max() for name, r in rounds.items()}
+        ratio = {name: "{:.2f} [{:.2f}-{:.2f}]".format(*paired_ratio(r, rounds["bare"]))
+                 for name, r in rounds.items()}
+        print(f"{batch:>6} {best['bare']:>10.0f} {best['env']:>10.0f} {best['env+reset']:>10.0f} "
+              f"{ratio['env']:>18} {ratio['env+reset']:>18}", flush=True)
+        print(f"{'':>6} env+reset computing every instance's reset (the vmapped step): "
+              f"{best['env+reset (every)']:.0f} env steps/s, {ratio['env+reset (every)']} x "
+              "bare", flush=True)
+        if "env+reset (sort)" in rounds:
+            print(f"{'':>6} env+reset with the sort shuffle: {best['env+reset (sort)']:.0f} env "
+                  f"steps/s, {ratio['env+reset (sort)']} x bare", flush=True)
 
 
 if __name__ == "__main__":
