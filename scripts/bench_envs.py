@@ -8,13 +8,9 @@ random action per instance:
   alone);
 * `env`: the env's `step` (ZoneEnv: physics + wall clamp + sensors + lidar;
   Ant16Rooms: physics + health and NaN checks + observation) and `labels`;
-* `env+reset`: the same inside `gcrl_ltl.rl.wrappers.EpisodeWrapper` as the
-  trainers step it (`batched_step`: `step_batch` computes the fresh reset, layout
-  and observation, of the ended episodes only), with `--episode-length` steps per
-  episode and the episodes' step counters spread over it, so that about
-  batch / episode-length episodes end at every step;
-* `env+reset (every)`: the wrapper's per-instance `step` vmapped, which computes a
-  fresh reset for every instance every step and selects it on `done`;
+* `env+reset`: the same inside `gcrl_ltl.rl.wrappers.EpisodeWrapper`, which
+  computes a fresh reset (layout, observation) every step and selects it on
+  `done` (with `--episode-length` steps per episode);
 * with `--sort-shuffle` (ZoneEnv), also `env+reset (sort)`: the reset shuffling the
   zones with `jax.random.permutation`'s batched sort, as before
   `envs_mjx.zones.permutation` (the same layouts).
@@ -33,7 +29,6 @@ Usage:
 
     python scripts/bench_envs.py --batch 1024 4096 16384 --steps 20
     python scripts/bench_envs.py --batch 1024 --repeats 5 --sort-shuffle
-    python scripts/bench_envs.py --batch 1024 --repeats 25 --steps 50 --episode-length 100
     python scripts/bench_envs.py --batch 4096 --variants
     python scripts/bench_envs.py --env ant16rooms --batch 1024 4096 --steps 10
     python scripts/bench_envs.py --env ant16rooms --batch 1024 --variants
@@ -52,7 +47,7 @@ from mujoco import mjx
 
 from envs_mjx.ant16rooms import Ant16Rooms, inside_boxes
 from envs_mjx.zones import ZoneEnv
-from gcrl_ltl.rl.wrappers import STEPS, EpisodeWrapper, batched_step
+from gcrl_ltl.rl.wrappers import EpisodeWrapper
 
 REPEATS = 3
 """Default timed rounds (`--repeats`); each round times every loop once
@@ -197,7 +192,7 @@ def _traced_with_sort_shuffle(step_fn):
 
 def bench(batch: int, steps: int, episode_length: int, seed: int, repeats: int,
           env_name: str = "zones", sort_shuffle: bool = False) -> dict[str, np.ndarray]:
-    """Env steps/s of the four loops (five with ``sort_shuffle``) at one batch size, per
+    """Env steps/s of the three loops (four with ``sort_shuffle``) at one batch size, per
     interleaved round (`_round_rates`)."""
     env = make_env(env_name)
     model = env.mjx_model
@@ -219,20 +214,11 @@ def bench(batch: int, steps: int, episode_length: int, seed: int, repeats: int,
     else:
         states = jax.jit(jax.vmap(env.reset))(keys)
         wstates = jax.jit(jax.vmap(wrapped.reset))(keys)
-    spread = jax.random.randint(key_act, (batch,), 0, episode_length).astype(jnp.int32)
-    wstates = wstates.replace(info={**wstates.info, STEPS: spread})
     zero = jnp.zeros(batch, jnp.int32)
-
-    def batched_with_labels(carry, a):
-        s, count = carry
-        s = batched_step(wrapped)(s, a)
-        return s, count + jax.vmap(env.labels)(s).sum(-1)
-
     loops = {
         "bare": (jax.vmap(_bare_step(model, env.config.n_substeps)), states.pipeline_state),
         "env": (jax.vmap(with_labels(env)), (states, zero)),
-        "env+reset": (batched_with_labels, (wstates, zero)),
-        "env+reset (every)": (jax.vmap(with_labels(wrapped)), (wstates, zero)),
+        "env+reset": (jax.vmap(with_labels(wrapped)), (wstates, zero)),
     }
     if sort_shuffle and env_name == "zones":
         loops["env+reset (sort)"] = (_traced_with_sort_shuffle(jax.vmap(with_labels(wrapped))),
@@ -272,8 +258,7 @@ def main() -> None:
         return
     print(f"{'batch':>6} {'bare':>10} {'env':>10} {'env+reset':>10} {'env/bare':>18} "
           f"{'env+reset/bare':>18}   (env steps/s: best round; ratios: median [quartiles] "
-          f"of the {args.repeats} rounds' paired ratios; episodes of {args.episode_length} "
-          "steps)")
+          f"of the {args.repeats} rounds' paired ratios)")
     for batch in args.batch:
         rounds = bench(batch, args.steps, args.episode_length, args.seed, args.repeats,
                        args.env, args.sort_shuffle)
@@ -282,9 +267,6 @@ def main() -> None:
                  for name, r in rounds.items()}
         print(f"{batch:>6} {best['bare']:>10.0f} {best['env']:>10.0f} {best['env+reset']:>10.0f} "
               f"{ratio['env']:>18} {ratio['env+reset']:>18}", flush=True)
-        print(f"{'':>6} env+reset computing every instance's reset (the vmapped step): "
-              f"{best['env+reset (every)']:.0f} env steps/s, {ratio['env+reset (every)']} x "
-              "bare", flush=True)
         if "env+reset (sort)" in rounds:
             print(f"{'':>6} env+reset with the sort shuffle: {best['env+reset (sort)']:.0f} env "
                   f"steps/s, {ratio['env+reset (sort)']} x bare", flush=True)

@@ -53,7 +53,6 @@ from gcrl_ltl.goal_values.values import (
     init_goal_value,
 )
 from gcrl_ltl.rl import adam, nn
-from gcrl_ltl.rl.wrappers import batched_step
 
 
 @dataclass(frozen=True)
@@ -247,7 +246,7 @@ def collect_goal_value_data(
     """Run ``num_envs`` fresh episodes of ``length`` steps (resample-mode env), see module doc."""
     k_reset, k_run = jax.random.split(rng)
     state = jax.vmap(env.reset)(jax.random.split(k_reset, num_envs))
-    v_step = batched_step(env)
+    v_step = jax.vmap(env.step)
     base_size = env.base_observation_size
 
     def one_step(carry, key):

@@ -51,7 +51,7 @@ from gcrl_ltl.rl import adam
 from gcrl_ltl.rl.networks import ActorCritic, act, init_params, make_networks, policy_dist
 from gcrl_ltl.rl.ppo import PPOConfig
 from gcrl_ltl.rl.rollout import split_done
-from gcrl_ltl.rl.wrappers import GOAL, LABELS, batched_step
+from gcrl_ltl.rl.wrappers import GOAL, LABELS
 from gcrl_ltl.training.gcsl_data import (
     Indices,
     ReplayBuffer,
@@ -287,7 +287,6 @@ def collect(env: Any, nets: ActorCritic, params: dict[str, Any], nodes: jax.Arra
                              goal_vectors, activation)
     plan: GraphPlan = plan_episode(table, nodes, goal)
     v_graph_step = jax.vmap(graph_step, in_axes=(0, 0, 0, None))
-    v_step = batched_step(env)
     rows = jnp.arange(num_envs)
 
     def one(c: _StepCarry, t):
@@ -299,7 +298,7 @@ def collect(env: Any, nets: ActorCritic, params: dict[str, Any], nodes: jax.Arra
         travelling = c.travelling & c.first_episode & ~at_target & (t < budget)
         cond = jnp.where(travelling, hop_goal, goal)
         env_action, action, _ = act(nets, params, key, env.goal_observation(base, cond))
-        nxt = v_step(c.state, env_action)
+        nxt = jax.vmap(env.step)(c.state, env_action)
         term, trunc = split_done(nxt)
         next_labels = nxt.info[LABELS].astype(bool)
         hit = c.first_episode & next_labels[rows, goal] & ~c.success
