@@ -239,6 +239,8 @@ def main() -> None:
     parser.add_argument("--variants", action="store_true",
                         help="bare physics of the alternative MJX settings instead")
     args = parser.parse_args()
+    if min(*args.batch, args.steps, args.episode_length, args.repeats) < 1:
+        parser.error("--batch, --steps, --episode-length and --repeats must be positive")
     env = make_env(args.env)
     print(f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), "
           f"jax {jax.__version__}, seed {args.seed}")
