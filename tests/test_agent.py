@@ -165,3 +165,36 @@ def test_a_weak_until_is_settled_by_its_right_side_where_a_letter_cannot_be_held
     # came back until the timeout (0.850 of 100 episodes before holds were priced).
     result = agent.run("F((g W l) | F X b)", episodes=48, seed=0)
     assert result.success.mean() >= 0.97, result.plans[0].describe()
+
+
+def _ends_on(agent, prop):
+    """``agent`` in an env that ends the episode in the first state where ``prop`` holds
+    (as the Ant's env ends it when the robot falls)."""
+    setup = agent.setup
+    column = agent.props.index(prop)
+
+    def act(state, decision):
+        nxt = setup.act(state, decision)
+        return nxt.replace(done=jnp.maximum(nxt.done, setup.env.labels(nxt)[column]
+                                            .astype(jnp.float32)))
+
+    return agent.derived(setup=dataclasses.replace(setup, act=act))
+
+
+@pytest.mark.parametrize("execution", ["plan", "tracked"])
+def test_an_episode_the_env_ends_is_judged_on_its_states_until_then(agent, execution):
+    ending = _ends_on(agent, "a")
+    plain = agent.run("F(a & F b)", episodes=16, seed=0, timeout=40, execution=execution)
+    assert plain.success.mean() > 0.9 and (plain.ended < 0).all()
+    r = ending.run("F(a & F b)", episodes=16, seed=0, timeout=40, execution=execution)
+    # every episode reaches a, where its env ends it: b is never reached after that
+    assert (r.ended > 0).all() and not r.success.any()
+    for i, end in enumerate(r.ended):
+        a = list(r.props).index("a")
+        assert r.traces[i, end, a] and not r.traces[i, :end, a].any()
+        # the state stays as it ended: the agent did not move on
+        assert (r.traces[i, end:] == r.traces[i, end]).all()
+        assert (r.positions[i, end:] == r.positions[i, end]).all()
+    # reaching a is judged at the state where the episode ended
+    f = ending.run("F a", episodes=16, seed=0, timeout=40, execution=execution)
+    assert f.success.all() and (f.steps == f.ended).all()

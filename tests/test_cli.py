@@ -165,7 +165,7 @@ def _plan(cycle=(), hold_stay=0):
     return Plan(props=("a", "b"), prefix=(step,), cycle=cycle, cost=1.0, hold_stay=hold_stay)
 
 
-def _result(plan, success, steps, verdicts, visits, horizon=75):
+def _result(plan, success, steps, verdicts, visits, horizon=75, ended=None):
     import types
 
     import numpy as np
@@ -174,6 +174,7 @@ def _result(plan, success, steps, verdicts, visits, horizon=75):
     success = np.array(success)
     return types.SimpleNamespace(
         plans=(plan,), success=success, steps=np.array(steps), verdicts=np.array(verdicts),
+        ended=np.full(n, -1) if ended is None else np.array(ended),
         accepting_visits=np.array(visits), traces=np.zeros((n, horizon + 1, 2), bool),
         discounted_return=np.where(success, 0.5, 0.0), success_rate=success.mean(),
         mean_discounted_return=float(np.where(success, 0.5, 0.0).mean()))
@@ -200,6 +201,11 @@ def test_run_output_is_worded_for_the_kind_of_task():
     assert finite[1] == "episode 1: no success (violated after 75 steps)"
     assert finite[-1].startswith("success rate 0.500, mean steps to success 7.0")
     assert "seed 3" in finite[-1] and not any("accepting" in line for line in finite)
+    assert not any("ended" in line for line in finite)
+    fell = report(_result(_plan(), [True, False], [7, -1], [1, 0], [70, 0], ended=[-1, 12]), 0)
+    assert fell[1] == ("episode 1: no success (undecided after 12 steps, when the env ended "
+                       "the episode)")
+    assert fell[-1].startswith("1 of 2 episode(s) ended by the env before the timeout")
 
     cycle = (_plan().prefix[0],)
     assert task_kind(_plan(cycle=cycle)) == "repeat"

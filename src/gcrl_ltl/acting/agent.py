@@ -60,7 +60,7 @@ from planner.planning.conjunctions import (
     planner_for,
 )
 from planner.planning.graph import Values
-from planner.planning.monitor import Monitor, judge_batch
+from planner.planning.monitor import Judgement, Monitor, judge_batch
 from planner.planning.search import NoExecutablePlanError, Plan, Planner
 
 
@@ -77,6 +77,9 @@ class RunResult:
         steps: int ``[N]`` env steps until success held for good (-1 if no success).
         discounted_return: float ``[N]``: ``γ^steps`` for successful episodes, else 0.
         accepting_visits: int ``[N]``: accepting-state visits (progress on ω-formulas).
+        ended: int ``[N]``: index of the state where the env ended the episode (the Ant
+            fell; NaN physics), -1 where it ran to the timeout. The episode is judged
+            on its states up to that one; its trace and positions repeat it after.
         traces: bool ``[K, T + 1, P]`` labels of the visited states, ``s_0 … s_T``, of
             the first ``K`` episodes: all of them (``K = N``) unless the run was split
             into batches (``N > batch_size``), then those of the first batch (memory).
@@ -94,6 +97,7 @@ class RunResult:
     steps: np.ndarray
     discounted_return: np.ndarray
     accepting_visits: np.ndarray
+    ended: np.ndarray
     traces: np.ndarray
     positions: np.ndarray
     plans: tuple[Plan, ...]
@@ -124,7 +128,8 @@ class RunResult:
 
         first = parts[0]
         return RunResult(formulas, cat("verdicts"), cat("success"), cat("steps"),
-                         cat("discounted_return"), cat("accepting_visits"), cat("traces"),
+                         cat("discounted_return"), cat("accepting_visits"), cat("ended"),
+                         cat("traces"),
                          cat("positions"), tuple(x for p in parts for x in p.plans),
                          first.layouts, first.props, first.seed)
 
@@ -297,15 +302,15 @@ class LTLAgent:
                                   shield=setup.combines),
                 in_axes=(0, 0, 0, 0, 0, 0, None, 0))(q, v, pos, neg, avoid, stay, sigma, keys,
                                                      enters=self.entering(state.obs))
-            out = (labels, jax.vmap(setup.position)(state), ptr)
+            out = (labels, jax.vmap(setup.position)(state), state.done > 0)
             state = jax.vmap(setup.act)(state, decision)
             return (state, ptr, plans, sigma), out
 
         @jax.jit
         def run(state, ptr, plans, sigma, key):
-            (state, ptr, _, _), (labels, xy, ptrs) = jax.lax.scan(
+            (state, ptr, _, _), (labels, xy, ended) = jax.lax.scan(
                 body, (state, ptr, plans, sigma), jax.random.split(key, length))
-            return state, ptr, labels, xy, ptrs
+            return state, ptr, labels, xy, ended
 
         self._chunks[length] = run
         return run
@@ -441,26 +446,27 @@ class LTLAgent:
         if execution == "tracked":
             margin = (execution_mod.default_margin(float(sigma)) if avoid_margin is None
                       else float(avoid_margin))
-            traces, positions, plans, _ = execution_mod.rollout(
+            traces, positions, plans, _, ended = execution_mod.rollout(
                 self, formulas, state, timeout=timeout, sigma=float(sigma),
                 replan_every=replan_every, replan_on_progress=replan_on_progress,
                 random_path=random_path, rng=rng, key=key, margin=margin)
-            return self._judge(formulas, traces, positions, plans, layouts, seed)
+            return self._judge(formulas, traces, positions, plans, layouts, seed, ended)
         plans = self.make_plans(formulas, state.obs, random_path=random_path, rng=rng)
         arrays = plan_arrays.stack(plans)
         ptr = jnp.zeros(n, jnp.int32)
         plan_starts = np.zeros(n, np.int64)  # the node each episode's plan starts from
         every = int(replan_every) if replan_every else (1 if replan_on_progress else timeout)
         chunk = min(every, timeout)
-        labels_parts, xy_parts, done = [], [], 0
+        labels_parts, xy_parts, ended_parts, done = [], [], [], 0
         while done < timeout:
             length = min(chunk, timeout - done)
             key, sub = jax.random.split(key)
             before = np.asarray(ptr)
-            state, ptr, labels, xy, ptrs = self._chunk_fn(length)(state, ptr, arrays, sigma,
-                                                                  sub)
+            state, ptr, labels, xy, ended = self._chunk_fn(length)(state, ptr, arrays, sigma,
+                                                                   sub)
             labels_parts.append(np.asarray(labels))
             xy_parts.append(np.asarray(xy))
+            ended_parts.append(np.asarray(ended))
             done += length
             only = np.asarray(ptr) != before if replan_on_progress else None
             if (replan_every or replan_on_progress) and done < timeout and (
@@ -471,7 +477,9 @@ class LTLAgent:
         final_xy = np.asarray(jax.vmap(self.setup.position)(state))[None]
         traces = np.concatenate(labels_parts + [final_labels]).transpose(1, 0, 2)
         positions = np.concatenate(xy_parts + [final_xy]).transpose(1, 0, 2)
-        return self._judge(formulas, traces, positions, plans, layouts, seed)
+        ended = np.concatenate(ended_parts + [np.asarray(state.done > 0)[None]])  # [T + 1, N]
+        return self._judge(formulas, traces, positions, plans, layouts, seed,
+                           np.where(ended.any(0), ended.argmax(0), -1))
 
     def _replan(self, formulas, state, plans, arrays, ptr, plan_starts, random_path, rng,
                 only=None):
@@ -489,14 +497,38 @@ class LTLAgent:
         ptr = jnp.asarray(np.where(kept, ptr, 0), jnp.int32)
         return plans, plan_arrays.stack(plans), ptr, np.where(kept, plan_starts, sources)
 
-    def _judge(self, formulas, traces, positions, plans, layouts, seed) -> RunResult:
-        """Judge every trace ``[N, T + 1, P]`` by its formula's monitor (one walk for all)."""
-        monitors = {f: _monitor(f, self.props) for f in dict.fromkeys(formulas)}
-        j = judge_batch([monitors[f] for f in formulas], traces)
+    def _judge(self, formulas, traces, positions, plans, layouts, seed, ended) -> RunResult:
+        """Judge every trace ``[N, T + 1, P]`` by its formula's monitor, an episode the env
+        ended at state ``ended[i] >= 0`` on its states up to that one."""
+        monitors = [_monitor(f, self.props) for f in formulas]
+        j = judge_prefixes(monitors, traces, ended)
         ret = np.where(j.success, self.setup.gamma ** np.maximum(j.success_step, 0), 0.0)
         return RunResult(formulas, j.verdict, j.success, j.success_step, ret,
-                         j.accepting_visits, traces, positions, tuple(plans), layouts,
+                         j.accepting_visits, ended, traces, positions, tuple(plans), layouts,
                          self.props, seed)
+
+
+def judge_prefixes(monitors: Sequence[Any], traces: np.ndarray, ended: np.ndarray
+                   ) -> Judgement:
+    """:func:`~planner.planning.monitor.judge_batch` of ``traces[i, :ended[i] + 1]`` (the
+    whole trace where ``ended[i] < 0``): one walk per distinct length.
+
+    Args:
+        monitors: ``N`` monitors; traces: bool ``[N, T + 1, P]``; ended: int ``[N]``.
+    """
+    n, length = traces.shape[:2]
+    if n == 0:
+        return judge_batch(monitors, traces)
+    cut = np.where(np.asarray(ended) < 0, length, np.asarray(ended) + 1)
+    out = None
+    for size in np.unique(cut):
+        idx = np.flatnonzero(cut == size)
+        part = judge_batch([monitors[i] for i in idx], traces[idx, :size])
+        if out is None:
+            out = [np.empty(n, x.dtype) for x in part]
+        for o, x in zip(out, part, strict=True):
+            o[idx] = x
+    return Judgement(*out)
 
 
 def _empty_like(a: np.ndarray) -> np.ndarray:

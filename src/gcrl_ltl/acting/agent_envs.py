@@ -134,15 +134,25 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
                     replan_every=settings.replan_every, can_stay=settings.can_stay)
 
 
+def ended_stays(state: Any, next_state: Any) -> Any:
+    """``next_state``, or ``state`` itself where the env has ended the episode
+    (``state.done``: the Ant fell, or the physics gave NaNs): an episode is over once its
+    env says so, and the agent's rollout must not step it on (one episode; vmap it)."""
+    ended = state.done > 0
+    return jax.tree.map(lambda old, new: jnp.where(ended, old, new), state, next_state)
+
+
 def _acting(env: Any, combine: bool) -> Callable[[Any, Decision], Any]:
-    """``(state, Decision) -> state``: the goal action ``t``, or Fig. 5's ``s + t``."""
+    """``(state, Decision) -> state``: the goal action ``t``, or Fig. 5's ``s + t``; an
+    ended episode stays as it ended (:func:`ended_stays`)."""
     if not combine:
-        return lambda s, d: env.step(s, d.goal_action)
+        return lambda s, d: ended_stays(s, env.step(s, d.goal_action))
 
     def act(state, d: Decision):
         single = env.primitive_actions(state.obs)[d.goal_action]
         both = env.combined_action(state.obs, d.safe_action, d.goal_action)
-        return env.step_continuous(state, jnp.where(d.combined, both, single))
+        return ended_stays(state, env.step_continuous(state, jnp.where(d.combined, both,
+                                                                       single)))
 
     return act
 

@@ -83,6 +83,8 @@ class Segment(NamedTuple):
             step or plan (a ring, slot ``t % M``), and
         seen_action: int32 ``[N, M]`` the action taken there (-1: an empty slot); see
             :func:`tried_here`.
+        ended: int32 ``[N]`` index of the state where the env ended the episode
+            (``state.done``; it stays so from there), -1 while it runs.
     """
 
     state: Any
@@ -97,6 +99,7 @@ class Segment(NamedTuple):
     stuck: jax.Array
     seen_xy: jax.Array
     seen_action: jax.Array
+    ended: jax.Array
 
 
 #: Steps by which a move must bring the target nearer than a danger for the danger not to
@@ -270,7 +273,8 @@ def make_segment(agent: Any, timeout: int, exclusive: bool):
         return Segment(state, ptr, row, c.t + 1, c.labels.at[c.t + 1].set(labels),
                        c.xy.at[c.t + 1].set(jax.vmap(setup.position)(state)), deviated,
                        progress, stalled, relaxable & (stalled >= patience), seen_xy,
-                       seen_action)
+                       seen_action,
+                       jnp.where((c.ended < 0) & (state.done > 0), c.t + 1, c.ended))
 
     @jax.jit
     def run(carry: Segment, t_end, plans, tabs, tracked, relaxable, stop_on_progress, sigma,
@@ -422,9 +426,10 @@ def rollout(agent: Any, formulas: Sequence[str], state: Any, *, timeout: int, si
         margin: the avoid margin (:func:`default_margin`).
 
     Returns:
-        ``(traces bool[N, T + 1, P], positions float[N, T + 1, 2], plans, replans int[N])``:
-        the last plan of each episode, and how many times it was replanned because its
-        automaton left the plan.
+        ``(traces bool[N, T + 1, P], positions float[N, T + 1, 2], plans, replans int[N],
+        ended int[N])``: the last plan of each episode, how many times it was replanned
+        because its automaton left the plan, and the index of the state where the env
+        ended it (-1: it ran to the timeout; the trace repeats that state after it).
 
     Raises:
         NoExecutablePlanError: see :func:`initial_rows` and :func:`refuse_unplanned`.
@@ -452,7 +457,7 @@ def rollout(agent: Any, formulas: Sequence[str], state: Any, *, timeout: int, si
         jnp.zeros((timeout + 1, n, 2), jnp.float32).at[0].set(
             jax.vmap(setup.position)(state)),
         jnp.zeros(n, bool), jnp.zeros(n, bool), jnp.zeros(n, jnp.int32), jnp.zeros(n, bool),
-        *empty_memory(n))
+        *empty_memory(n), jnp.where(state.done > 0, 0, -1).astype(jnp.int32))
     relaxed = np.zeros(n, bool)  # gave up avoiding costly letters (stuck detouring)
     replans = np.zeros(n, np.int64)
     strict = np.zeros(n, np.int64)  # letters that took each episode off its plan
@@ -509,5 +514,5 @@ def rollout(agent: Any, formulas: Sequence[str], state: Any, *, timeout: int, si
             plan_starts = np.where(fresh, sources, plan_starts)
     traces = np.asarray(carry.labels).transpose(1, 0, 2)
     positions = np.asarray(carry.xy).transpose(1, 0, 2)
-    return traces, positions, plans, replans
+    return traces, positions, plans, replans, np.asarray(carry.ended, np.int64)
 

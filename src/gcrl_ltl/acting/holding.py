@@ -61,6 +61,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
+from gcrl_ltl.acting.agent_envs import ended_stays
 from gcrl_ltl.acting.reach_avoid import Decision
 
 BRAKE_SPEED = 0.006
@@ -141,7 +142,8 @@ def acting(setup: Any) -> Callable[..., Any]:
     (V(s, g) of the target, :func:`region_value`) brakes on the way into a hold region
     when :func:`approach_brakes` says so (unless the danger rule fired, or
     ``setup.hold_approach`` is off); otherwise the decision is stepped as
-    :attr:`AgentEnv.act` does.
+    :attr:`AgentEnv.act` does. An ended episode stays as it ended
+    (:func:`~gcrl_ltl.acting.agent_envs.ended_stays`).
     """
     env = setup.env
     if not (hasattr(env, "primitive_actions") and hasattr(env, "step_continuous")):
@@ -166,6 +168,6 @@ def acting(setup: Any) -> Callable[..., Any]:
             slow_in = approach & ~d.avoiding & approach_brakes(value, velocity)
             normal = jnp.where(slow_in, brake_action(acts, axes, velocity), normal)
         still = hold_action(acts, axes, d.goal_action, velocity)
-        return env.step_continuous(state, jnp.where(hold, still, normal))
+        return ended_stays(state, env.step_continuous(state, jnp.where(hold, still, normal)))
 
     return step

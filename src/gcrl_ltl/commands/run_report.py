@@ -58,7 +58,7 @@ def report(result: Any, seed: int) -> list[str]:
 
     Args:
         result: a :class:`gcrl_ltl.acting.agent.RunResult` (``success``, ``steps``,
-            ``verdicts``, ``accepting_visits``, ``discounted_return`` ``[N]``;
+            ``verdicts``, ``accepting_visits``, ``discounted_return``, ``ended`` ``[N]``;
             ``traces`` ``[K, T + 1, P]``; ``plans``).
         seed: the seed the run used (printed).
     """
@@ -68,21 +68,24 @@ def report(result: Any, seed: int) -> list[str]:
     horizon = result.traces.shape[1] - 1
     verdicts = np.asarray(result.verdicts)
     violated = verdicts < 0
+    ended = np.asarray(result.ended)
     lines = []
     for i in range(min(n, SHOWN)):
         verdict = VERDICTS[int(verdicts[i])]
         visits = int(result.accepting_visits[i])
+        span = (f"{horizon} steps" if ended[i] < 0 else
+                f"{int(ended[i])} steps, when the env ended the episode")
         if kind == "finite":
             what = (f"success after {int(result.steps[i])} steps" if result.success[i]
-                    else f"no success ({verdict} after {horizon} steps)")
+                    else f"no success ({verdict} after {span})")
         elif kind == "repeat":
             what = ("violated (no more rounds count)" if violated[i] else
-                    f"{visits} rounds of the cycle completed in {horizon} steps")
+                    f"{visits} rounds of the cycle completed in {span}")
         else:
             held = _names(plan.hold_stay, plan.props)
             what = ("violated" if violated[i] else
-                    f"held {held} for the last {visits} of {horizon} steps" if visits
-                    else f"not holding {held} at the end of {horizon} steps")
+                    f"held {held} for the last {visits} of {span}" if visits
+                    else f"not holding {held} at the end of {span}")
         lines.append(f"episode {i}: {what}")
     if n > SHOWN:
         lines.append(f"... ({n - SHOWN} more)")
@@ -102,4 +105,8 @@ def report(result: Any, seed: int) -> list[str]:
         lines.append(f"steps holding {held} at the end {visits.mean():.1f} (median "
                      f"{np.median(visits):g}), holding at the end {np.mean(visits > 0):.3f}, "
                      f"violated {violated.mean():.3f} {over}")
+    if (ended >= 0).any():
+        lines.append(f"{int((ended >= 0).sum())} of {n} episode(s) ended by the env before "
+                     f"the timeout (unhealthy or NaN states: the Ant fell), each judged on its "
+                     f"states until then")
     return lines
