@@ -318,7 +318,8 @@ class Ant16RoomsConfig:
     """MJX broad phase: per collision function, only the pairs whose bounding spheres are
     nearest are checked (module notes; −1 checks all pairs)."""
     reset_noise: float = 0.1
-    """Reset: qpos + U(±noise) (quaternion renormalised), qvel + noise · N(0, 1)."""
+    """Reset: qpos + U(±noise) (quaternion renormalised; the torso's height + U(0, noise)
+    only: lower, the feet start inside the floor), qvel + noise · N(0, 1)."""
     reset_yaw: float = 0.0
     """`reset` turns the ant by a yaw drawn uniformly in ±reset_yaw radians (0: facing +x,
     the paper's start; π: any heading, for training the primitives)."""
@@ -477,7 +478,10 @@ class Ant16Rooms(Env):
         if rng is not None:
             k_pos, k_vel = jax.random.split(rng)
             noise = self.config.reset_noise
-            qpos = qpos + jax.random.uniform(k_pos, qpos.shape, jnp.float32, -noise, noise)
+            draw = jax.random.uniform(k_pos, qpos.shape, jnp.float32, -noise, noise)
+            # the height's noise lifts and never sinks the ant: at rest it stands at Brax's
+            # 0.55, and from below it (its feet in the floor) 48 % of starts fell at once
+            qpos = (qpos + draw).at[2].add(jnp.abs(draw[2]) - draw[2])
             qpos = qpos.at[3:7].set(qpos[3:7] / jnp.linalg.norm(qpos[3:7]))
             qvel = noise * jax.random.normal(k_vel, qvel.shape, jnp.float32)
         data = self._data0.replace(qpos=qpos, qvel=qvel)

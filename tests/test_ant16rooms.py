@@ -100,13 +100,28 @@ def test_reset_noise_within_bounds(env):
     states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), 512))
     qpos, qvel = np.asarray(states.pipeline_state.qpos), np.asarray(states.pipeline_state.qvel)
     assert np.abs(qpos[:, :2]).max() <= 0.1 and np.abs(qpos[:, :2]).max() > 0.09
-    assert np.abs(qpos[:, [2, *range(7, 15)]] - A.INIT_QPOS[[2, *range(7, 15)]]).max() <= 0.1
+    assert np.abs(qpos[:, 7:15] - A.INIT_QPOS[7:15]).max() <= 0.1
+    lift = qpos[:, 2] - A.INIT_QPOS[2]  # never into the floor
+    assert lift.min() >= 0.0 and lift.max() <= 0.1 and 0.04 < lift.mean() < 0.06
     np.testing.assert_allclose(np.linalg.norm(qpos[:, 3:7], axis=1), 1.0, rtol=1e-5)
     assert 0.09 < qvel.std() < 0.11 and abs(qvel.mean()) < 0.01
     obs = np.asarray(states.obs)
     np.testing.assert_allclose(obs[:, :2], qpos[:, :2] / 9.0, rtol=1e-6)
     np.testing.assert_allclose(obs[:, 2:], np.concatenate([qpos[:, 2:], qvel], 1), rtol=1e-6)
     assert states.done.sum() == 0 and states.reward.sum() == 0
+
+
+def test_the_ant_stands_after_a_noisy_reset(env):
+    # torques 0 for 60 steps (3 s): the ant settles on its legs; with the height's noise
+    # drawn into the floor too, 14.8 % of 512 starts fell (48 % of those below 0.5)
+    n = 256
+    states = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(1), n))
+    step = jax.jit(jax.vmap(env.step))
+    fell = np.zeros(n, bool)
+    for _ in range(60):
+        states = step(states, jnp.zeros((n, 8)))
+        fell |= np.asarray(states.done) > 0
+    assert fell.mean() < 0.04
 
 
 def test_labels_at_room_centres_only(env):
@@ -209,7 +224,7 @@ def test_plot_ant16rooms(tmp_path):
 def test_the_cpu_trained_agent_takes_the_route_without_the_obstacle():
     # φ1 = F(room_0_2 | room_2_0) from room (0, 0): the way to (2, 0) passes the obstacle of
     # room (1, 0), and the learned 𝒱 makes the planner choose (0, 2). Success is the
-    # monitor's verdict on the 4 trajectories (the 200-episode rate is 0.61, the sidecar's).
+    # monitor's verdict on the 4 trajectories (the 200-episode rate is 0.73, the sidecar's).
     from gcrl_ltl import LTLAgent
 
     agent = LTLAgent.load("ant16rooms_cpu")
