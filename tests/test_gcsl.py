@@ -289,3 +289,32 @@ def test_params_have_the_layout_the_ltl_agent_reads(letters_run):
     assert q.shape == (1, 4, 4)
     np.testing.assert_allclose(jnp.exp(logp).sum(-1), 1.0, rtol=1e-5)
     np.testing.assert_allclose(logp_2, logp[:, 2], rtol=1e-4, atol=1e-5)
+
+
+def _letters_goal_env(**kw):
+    import envs_mjx
+    from gcrl_ltl.goal_values.goals import GoalEnv
+
+    base = envs_mjx.make("letters", grid_size=5, num_letters=4, copies=1, agent_centric=True,
+                         pool_size=256, **kw)
+    return GoalEnv(base, HORIZON, on_reach="resample")
+
+
+@pytest.mark.parametrize("persistence", [0.0, 0.5, 1.0])
+def test_collection_repeats_the_previous_action_with_the_persistence_probability(persistence):
+    from gcrl_ltl.training.gcsl import collect
+
+    env = _letters_goal_env()
+    cfg = GCSLConfig(num_envs=256, horizon=HORIZON, policy_hidden=HIDDEN, value_hidden=HIDDEN,
+                     q_hidden=HIDDEN, goal_value_hidden=HIDDEN, action_persistence=persistence)
+    trainer = make_gcsl_trainer(env, cfg)
+    params = trainer.init(jax.random.key(0)).params
+    tr, _ = jax.jit(lambda rng: collect(env, trainer.nets, params, jnp.zeros((4,), bool), rng,
+                                        cfg.num_envs, HORIZON, 0, cfg.activation, persistence)
+                    )(jax.random.key(1))
+    action = np.asarray(tr.action)  # [T, N]
+    same = (action[1:] == action[:-1]).mean()
+    # the initial policy is near-uniform over the 4 moves: 1/4 of the draws repeat anyway
+    expected = persistence + (1.0 - persistence) * 0.25
+    assert abs(same - expected) < 0.03
+    assert len(np.unique(action[0])) == 4  # the first step is always sampled

@@ -48,7 +48,14 @@ from gcrl_ltl.goal_values.values import (
     value_all_goals,
 )
 from gcrl_ltl.rl import adam
-from gcrl_ltl.rl.networks import ActorCritic, act, init_params, make_networks, policy_dist
+from gcrl_ltl.rl.networks import (
+    ActorCritic,
+    act,
+    init_params,
+    make_networks,
+    policy_dist,
+    to_env_action,
+)
 from gcrl_ltl.rl.ppo import PPOConfig
 from gcrl_ltl.rl.rollout import split_done
 from gcrl_ltl.rl.wrappers import GOAL, LABELS
@@ -80,6 +87,12 @@ class GCSLConfig:
     """Travel the goal graph towards ``g'`` first (Alg. 2); False: plain GCSL."""
     graph_budget: float = 0.5
     """Share of ``horizon`` an episode may spend travelling to ``g'``."""
+    action_persistence: float = 0.0
+    """Probability that the collecting behaviour repeats its previous action instead of
+    sampling ``π`` (0: every step sampled, as Alg. 2). With one high-level action per env
+    step, a nearly uniform early policy makes the robot jitter in place, and hindsight
+    has little motion to relabel; repeated actions travel (runs of ``1 / (1 - p)`` steps
+    on average). Only collection changes: the policy still decides every step."""
     buffer_size: int = 20_000_000
     """Replay capacity in env steps (App. G.4: 2e7); holds ``buffer_size // horizon``
     trajectories, at least ``num_envs``."""
@@ -231,6 +244,7 @@ def gcsl_loss(params: dict[str, Any], batch: Batch, nets: ActorCritic, goal_vect
 
 class _StepCarry(NamedTuple):
     state: Any
+    action: jax.Array
     last: jax.Array
     travelling: jax.Array
     first_episode: jax.Array
@@ -267,7 +281,8 @@ class CollectStats(NamedTuple):
 
 def collect(env: Any, nets: ActorCritic, params: dict[str, Any], nodes: jax.Array,
             rng: jax.Array, num_envs: int, horizon: int, budget: int,
-            activation: str = "relu") -> tuple[Collected, CollectStats]:
+            activation: str = "relu", persistence: float = 0.0,
+            ) -> tuple[Collected, CollectStats]:
     """Alg. 2, steps 1-3: ``num_envs`` fresh episodes of ``horizon`` steps.
 
     Each episode's goal ``g`` is ``info["goal"]`` at reset. During the first ``budget``
@@ -278,6 +293,8 @@ def collect(env: Any, nets: ActorCritic, params: dict[str, Any], nodes: jax.Arra
     Args:
         nodes: bool ``[P]``, the goal graph.
         budget: steps allowed for travelling the graph (0: plain GCSL).
+        persistence: probability of repeating the previous action
+            (``GCSLConfig.action_persistence``); never across an episode's start.
     """
     base_size, goal_vectors = env.base_observation_size, jnp.asarray(env.goal_vectors)
     k_reset, k_run = jax.random.split(rng)
@@ -298,18 +315,24 @@ def collect(env: Any, nets: ActorCritic, params: dict[str, Any], nodes: jax.Arra
         travelling = c.travelling & c.first_episode & ~at_target & (t < budget)
         cond = jnp.where(travelling, hop_goal, goal)
         env_action, action, _ = act(nets, params, key, env.goal_observation(base, cond))
+        if persistence > 0.0:
+            rng, k_keep = jax.random.split(rng)
+            keep = (jax.random.uniform(k_keep, (num_envs,)) < persistence) & ~c.fresh & (t > 0)
+            action = jnp.where(keep, c.action, action)
+            env_action = to_env_action(nets, action)
         nxt = jax.vmap(env.step)(c.state, env_action)
         term, trunc = split_done(nxt)
         next_labels = nxt.info[LABELS].astype(bool)
         hit = c.first_episode & next_labels[rows, goal] & ~c.success
         ended = term + trunc > 0
-        carry = _StepCarry(nxt, last, travelling, c.first_episode & ~ended, ended,
+        carry = _StepCarry(nxt, action, last, travelling, c.first_episode & ~ended, ended,
                            c.success | hit, jnp.where(hit, t + 1, c.success_step),
                            c.reached_target | (c.first_episode & at_target), rng)
         return carry, Collected(base, action, labels, next_labels, term, trunc, travelling)
 
     no = jnp.zeros((num_envs,), bool)
-    c0 = _StepCarry(state, jnp.zeros((num_envs,), jnp.int32), jnp.full((num_envs,), budget > 0),
+    c0 = _StepCarry(state, jnp.zeros((num_envs,), jnp.int32), jnp.zeros((num_envs,), jnp.int32),
+                    jnp.full((num_envs,), budget > 0),
                     ~no, no, no, jnp.zeros((num_envs,), jnp.int32), no, k_run)
     c, tr = jax.lax.scan(one, c0, jnp.arange(horizon, dtype=jnp.int32))
     # g' = start is reached at once: such episodes are left out of target_rate
@@ -385,7 +408,7 @@ def make_gcsl_trainer(env: Any, cfg: GCSLConfig) -> GCSLTrainer:
     def update(ts: GCSLState) -> tuple[GCSLState, GCSLMetrics]:
         rng, k_col, k_sgd = jax.random.split(ts.rng, 3)
         tr, stats = collect(env, nets, ts.params, ts.nodes, k_col, cfg.num_envs, cfg.horizon,
-                            budget, act_name)
+                            budget, act_name, cfg.action_persistence)
         rel = relabel(tr.next_labels, tr.termination, tr.truncation)
         buf = buffer_insert(ts.buffer, Steps(tr.base_obs, tr.action, tr.labels, rel.reach_in,
                                              rel.left, rel.seg_start))
