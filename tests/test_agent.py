@@ -198,3 +198,18 @@ def test_an_episode_the_env_ends_is_judged_on_its_states_until_then(agent, execu
     # reaching a is judged at the state where the episode ended
     f = ending.run("F a", episodes=16, seed=0, timeout=40, execution=execution)
     assert f.success.all() and (f.steps == f.ended).all()
+
+
+def test_a_picture_draws_an_ended_episode_until_its_end(agent, tmp_path, monkeypatch):
+    from gcrl_ltl.commands import agent_cli
+    from gcrl_ltl.rendering import plotting
+
+    ending = _ends_on(agent, "a")
+    result = ending.run("F(a & F b)", episodes=2, seed=0, timeout=40)
+    drawn = []
+    monkeypatch.setattr(plotting, "plot_grid",
+                        lambda draw, panels, path, title: drawn.extend(panels) or path)
+    agent_cli._plot(ending, result, str(tmp_path / "x.png"), "F(a & F b)")
+    for panel, end in zip(drawn, result.ended, strict=True):
+        assert len(panel.positions) == end + 1
+        assert panel.caption.endswith(f"ended by the env at step {end})")

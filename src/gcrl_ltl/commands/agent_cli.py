@@ -338,10 +338,12 @@ def _plot(agent, result, path: str, formula: str) -> str:
     draw = plotting.drawer(envs_mjx.spec(agent.setup.name).draw)
     panels = []
     for i in range(min(len(result.positions), _PLOT_MAX)):
-        success, steps = bool(result.success[i]), int(result.steps[i])
-        end = steps + 1 if success else len(result.positions[i])
+        success, steps, ended = bool(result.success[i]), int(result.steps[i]), int(result.ended[i])
+        end = steps + 1 if success else ended + 1 if ended >= 0 else len(result.positions[i])
+        verdict = run_report.VERDICTS[int(result.verdicts[i])]
         caption = (f"episode {i}: success after {steps} steps" if success
-                   else f"episode {i}: no success ({run_report.VERDICTS[int(result.verdicts[i])]})")
+                   else f"episode {i}: no success ({verdict}; ended by the env at step {ended})"
+                   if ended >= 0 else f"episode {i}: no success ({verdict})")
         layout = {k: v[i] for k, v in result.layouts.items()}
         panels.append(plotting.Panel(layout, result.positions[i, :end], caption, success))
     if len(panels) == 1:
