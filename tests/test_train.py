@@ -120,6 +120,7 @@ def test_resume_may_extend_the_run_but_names_fields_that_change_the_result(tmp_p
 @pytest.mark.parametrize("override, message", [
     ("ppo.num_envs=0", "ppo.num_envs = 0: must be > 0"),
     ("ppo.gamma=2", r"ppo.gamma = 2.0: must be in \(0, 1\]"),
+    ("gcsl.action_persistence=1.5", r"gcsl.action_persistence = 1.5: must be in \[0, 1\]"),
     ("ppo.lr=nan", "ppo.lr = nan: must be a finite number"),
     ("checkpoint_every=0", "checkpoint_every = 0: must be > 0"),
     ("env.config.nope=1", "env.config.nope: letters has no such setting"),

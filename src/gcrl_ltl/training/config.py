@@ -174,6 +174,7 @@ def _rules() -> dict[str, V.Rule]:
     rules.update({
         "algorithm": V.one_of("ppo", "gcsl"),
         "gcsl.gamma": V.unit_interval(open_low=True), "gcsl.graph_budget": unit,
+        "gcsl.action_persistence": unit,
         "gcsl.j0_fraction": unit, "gcsl.censor_horizon": V.at_least(0),
         "gcsl.seed": V.at_least(0), "gcsl.activation": V.one_of(*ACTIVATIONS),
         "gcsl.max_hindsight": V.at_least(0),
