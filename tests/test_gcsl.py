@@ -222,15 +222,20 @@ HORIZON = 10
 HIDDEN = (64, 64)
 
 
-@pytest.fixture(scope="module")
-def letters_run():
-    """GCSL with the goal graph on a 5x5 LetterWorld with 4 letters, 10-step episodes."""
+def _letters_goal_env():
+    """A 5x5 LetterWorld with 4 letters, goal-conditioned, 10-step episodes."""
     import envs_mjx
     from gcrl_ltl.goal_values.goals import GoalEnv
 
     base = envs_mjx.make("letters", grid_size=5, num_letters=4, copies=1, agent_centric=True,
                          pool_size=256)
-    env = GoalEnv(base, HORIZON, on_reach="resample")
+    return GoalEnv(base, HORIZON, on_reach="resample")
+
+
+@pytest.fixture(scope="module")
+def letters_run():
+    """GCSL with the goal graph on a 5x5 LetterWorld with 4 letters, 10-step episodes."""
+    env = _letters_goal_env()
     cfg = GCSLConfig(num_envs=64, horizon=HORIZON, total_steps=64 * HORIZON * 100,
                      buffer_size=64 * HORIZON * 10, epochs=2, minibatch_size=128, lr=2e-3,
                      gamma=0.9, policy_hidden=HIDDEN, value_hidden=HIDDEN, q_hidden=HIDDEN,
@@ -289,15 +294,6 @@ def test_params_have_the_layout_the_ltl_agent_reads(letters_run):
     assert q.shape == (1, 4, 4)
     np.testing.assert_allclose(jnp.exp(logp).sum(-1), 1.0, rtol=1e-5)
     np.testing.assert_allclose(logp_2, logp[:, 2], rtol=1e-4, atol=1e-5)
-
-
-def _letters_goal_env(**kw):
-    import envs_mjx
-    from gcrl_ltl.goal_values.goals import GoalEnv
-
-    base = envs_mjx.make("letters", grid_size=5, num_letters=4, copies=1, agent_centric=True,
-                         pool_size=256, **kw)
-    return GoalEnv(base, HORIZON, on_reach="resample")
 
 
 @pytest.mark.parametrize("persistence", [0.0, 0.5, 1.0])
