@@ -320,6 +320,12 @@ class Ant16RoomsConfig:
     reset_noise: float = 0.1
     """Reset: qpos + U(±noise) (quaternion renormalised; the torso's height + U(0, noise)
     only: lower, the feet start inside the floor), qvel + noise · N(0, 1)."""
+    start_rooms: tuple[tuple[int, int], ...] = (START_ROOM,)
+    """Rooms (row, column) at whose centres `reset` starts the ant, one entry drawn
+    uniformly per episode (repeat a room to weigh it); the paper's start is `START_ROOM`
+    only. Training may start from more rooms so that the data leave every room (Alg. 2
+    samples ``s0 ~ S``) while the agent is evaluated from the paper's start
+    (`gcrl_ltl.training.config.EnvConfig.train_config`). Obstacle rooms cannot be starts."""
     reset_yaw: float = 0.0
     """`reset` turns the ant by a yaw drawn uniformly in ±reset_yaw radians (0: facing +x,
     the paper's start; π: any heading, for training the primitives)."""
@@ -331,6 +337,18 @@ class Ant16RoomsConfig:
     contact cost of Eq. 8."""
 
     def __post_init__(self):
+        try:  # JSON metadata and `--set` give lists: store tuples of two ints
+            rooms = tuple((int(r), int(c)) for r, c in self.start_rooms)
+        except (TypeError, ValueError):
+            raise ValueError("start_rooms must be (row, column) pairs, e.g. ((0, 0), (1, 1)): "
+                             f"{self.start_rooms!r}") from None
+        bad = [rc for rc in rooms if not (0 <= rc[0] < ROOMS and 0 <= rc[1] < ROOMS)
+               or rc in OBSTACLE_ROOMS]
+        if not rooms or bad:
+            raise ValueError(f"start_rooms: {bad[0] if bad else 'none given'} is not a room "
+                             f"without an obstacle (rows and columns 0-{ROOMS - 1}; obstacles "
+                             f"in {OBSTACLE_ROOMS})")
+        object.__setattr__(self, "start_rooms", rooms)
         if self.solver not in ("Newton", "CG"):
             raise ValueError(f"solver must be Newton or CG: {self.solver!r}")
         if self.colliders not in COLLIDERS:
@@ -445,15 +463,22 @@ class Ant16Rooms(Env):
 
     # ----------------------------------------------------------------------- API
     def reset(self, rng: jax.Array) -> State:
-        """The ant at the centre of `START_ROOM`, with the reset noise (and `reset_yaw`).
+        """The ant at the centre of a start room (`Ant16RoomsConfig.start_rooms`, drawn
+        uniformly; by default `START_ROOM`), with the reset noise (and `reset_yaw`).
 
         Args:
           rng: PRNG key.
         """
-        r, c = START_ROOM
-        k_yaw, k_noise = jax.random.split(rng)
+        rooms = self.config.start_rooms
+        if len(rooms) == 1:  # the paper's start draws no room (and keeps its key stream)
+            k_yaw, k_noise = jax.random.split(rng)
+            row_col = jnp.asarray(rooms[0], jnp.float32)
+        else:
+            k_yaw, k_noise, k_room = jax.random.split(rng, 3)
+            row_col = jnp.asarray(rooms, jnp.float32)[jax.random.randint(k_room, (), 0,
+                                                                         len(rooms))]
         yaw = self.config.reset_yaw * jax.random.uniform(k_yaw, (), jnp.float32, -1.0, 1.0)
-        return self.reset_to(k_noise, jnp.asarray([c, r], jnp.float32) * ROOM_PITCH, yaw)
+        return self.reset_to(k_noise, row_col[::-1] * ROOM_PITCH, yaw)
 
     def reset_to(self, rng: jax.Array | None, xy: jax.Array, yaw: jax.Array | float = 0.0
                  ) -> State:
@@ -641,6 +666,12 @@ SUBGOAL_BUDGET = 1000
 """Env steps per sub-goal in the paper's evaluation (App. E.1)."""
 _REACHABLE = tuple(p for p in PROPOSITIONS
                    if tuple(int(x) for x in p.split("_")[1:]) not in OBSTACLE_ROOMS)
+_TRAINING_STARTS = ((START_ROOM,) * (len(_REACHABLE) - 1)
+                    + tuple(tuple(int(x) for x in p.split("_")[1:]) for p in _REACHABLE
+                            if p != "room_{}_{}".format(*START_ROOM)))
+"""Training episodes start half in the paper's start room (where 𝒱 is queried), half in
+one of the 13 other free rooms: data that leave every room, which the runs from (0, 0)
+alone hardly had (the CPU agent went right past (0, 1) when told to go up)."""
 
 
 def _ant_preset(num_envs: int, buffer_size: int, eval_envs: int) -> dict:
@@ -648,18 +679,20 @@ def _ant_preset(num_envs: int, buffer_size: int, eval_envs: int) -> dict:
     3e6 env steps (Table 2), 1000-step episodes from the start room, (256, 256, 256)
     networks, policy lr 5e-4 / minibatch 512, 𝒱 lr 1e-3 / minibatch 100, γ 0.99.
     Goals are drawn among the rooms that can hold (the obstacles cover two centres;
-    their values are learned from hindsight, as 0). Policy tuples use hindsight up to
-    200 steps (`gcsl.max_hindsight`): with Alg. 2's every-h relabelling of long random
-    walks the maximum-likelihood policy hardly learns (LetterWorld: policy mode 0.19,
-    with a bound 0.58)."""
+    their values are learned from hindsight, as 0). Training episodes start in any free
+    room (`_TRAINING_STARTS`, half in the start room; Alg. 2's ``s0 ~ S``); the agent is
+    evaluated from the paper's start. Policy tuples use hindsight up to 400 steps
+    (`gcsl.max_hindsight`, one room pitch at the primitives' ~0.55 m/s is ~330 steps):
+    with Alg. 2's every-h relabelling of long random walks the maximum-likelihood policy
+    hardly learns (LetterWorld: policy mode 0.19, with a bound 0.58)."""
     return {
         "algorithm": "gcsl",
         "env.episode_length": SUBGOAL_BUDGET, "env.goal_dim": 24, "env.discrete": True,
         "env.primitives": "ant_primitives", "env.primitive_temperature": 1.0,
-        "env.goal_props": _REACHABLE,
+        "env.goal_props": _REACHABLE, "env.train_config": {"start_rooms": _TRAINING_STARTS},
         "gcsl.num_envs": num_envs, "gcsl.horizon": SUBGOAL_BUDGET,
         "gcsl.total_steps": 3_000_000, "gcsl.buffer_size": buffer_size, "gcsl.epochs": 4,
-        "gcsl.max_hindsight": 200, "gcsl.seed": 0,
+        "gcsl.max_hindsight": 400, "gcsl.seed": 0,
         "goal_value.length": SUBGOAL_BUDGET, "eval.num_envs": eval_envs,
         "checkpoint_every": 5,
     }

@@ -124,6 +124,30 @@ def test_the_ant_stands_after_a_noisy_reset(env):
     assert fell.mean() < 0.04
 
 
+def test_training_starts_are_drawn_among_the_given_rooms():
+    # the default keeps the paper's single start and its key stream; more rooms are drawn
+    # uniformly per entry, so a repeated room weighs more
+    rooms = ((0, 1), (0, 1), (0, 1), (3, 3))
+    env = Ant16Rooms(start_rooms=rooms)
+    states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), 400))
+    xy = np.asarray(states.pipeline_state.qpos[:, :2])
+    near = np.linalg.norm(xy[:, None] - np.array([[9.0, 0.0], [27.0, 27.0]]), axis=-1) <= 0.15
+    assert near.any(axis=1).all()
+    assert 0.65 < near[:, 0].mean() < 0.85  # (0, 1) is 3 of the 4 entries
+    assert Ant16Rooms(start_rooms=[[1, 1]]).config.start_rooms == ((1, 1),)  # as JSON gives
+
+
+@pytest.mark.parametrize("rooms, message", [
+    (((1, 0),), "not a room without an obstacle"),
+    (((0, 4),), "not a room without an obstacle"),
+    ((), "none given"),
+    ((0, 1), "must be \\(row, column\\) pairs"),
+])
+def test_bad_start_rooms_are_refused(rooms, message):
+    with pytest.raises(ValueError, match=message):
+        Ant16RoomsConfig(start_rooms=rooms)
+
+
 def test_labels_at_room_centres_only(env):
     centres = A.room_centres()
 

@@ -124,6 +124,7 @@ def test_resume_may_extend_the_run_but_names_fields_that_change_the_result(tmp_p
     ("ppo.lr=nan", "ppo.lr = nan: must be a finite number"),
     ("checkpoint_every=0", "checkpoint_every = 0: must be > 0"),
     ("env.config.nope=1", "env.config.nope: letters has no such setting"),
+    ("env.train_config.nope=1", "env.train_config.nope: letters has no such setting"),
     ("env.name=zones", "chosen by the ENV argument"),
     ("next_labels.per_proposition=true", "letters declares no proposition_sensors"),
 ])
@@ -183,6 +184,29 @@ def test_gcsl_pipeline_end_to_end_on_letters(tmp_path):
 
     result = LTLAgent.load(str(path)).run("F a", episodes=4, seed=0)
     assert result.success.shape == (4,)
+
+
+def test_train_config_changes_the_training_episodes_only():
+    """``env.train_config`` is added to ``env.config`` for the episodes the learner
+    collects; the env the agent acts in (sanity evaluation, the checkpoint's
+    ``env_config``) is the one of ``env.config`` alone."""
+    from gcrl_ltl.training.train import build_env
+
+    cfg = C.apply_overrides(C.get_preset("letters"), ["env.config.copies=1",
+                                                      "env.train_config.pool_seed=3"])
+    learner, acting = build_env(cfg.env, training=True).env, build_env(cfg.env).env
+    assert (learner.config.pool_seed, learner.config.copies) == (3, 1)
+    assert (acting.config.pool_seed, acting.config.copies) == (0, 1)
+    assert C.to_dict(cfg)["env"]["train_config"] == {"pool_seed": 3}
+    assert "env.train_config.pool_seed" in {s.key for s in C.settings(cfg)}
+
+
+def test_pairs_parse_from_the_command_line():
+    like = ((0, 0),)
+    assert C.parse_value("(0,1),(3, 3)", like) == ((0, 1), (3, 3))
+    assert C.parse_value("[[2, 2]]", like) == ((2, 2),)
+    with pytest.raises(ValueError, match="tuple of tuples"):
+        C.parse_value("(0,1", like)
 
 
 def test_a_time_box_finishes_and_saves_the_agent_trained_so_far(tmp_path):

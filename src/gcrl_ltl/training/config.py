@@ -32,6 +32,11 @@ class EnvConfig:
     """``envs_mjx.make`` name."""
     config: Mapping[str, Any] = field(default_factory=dict)
     """Overrides of the env's config dataclass (passed to ``envs_mjx.make``)."""
+    train_config: Mapping[str, Any] = field(default_factory=dict)
+    """Further overrides for the training episodes only, on top of ``config`` (e.g. the
+    Ant's ``start_rooms``: data that leave every room); the agent acts, and training's
+    sanity evaluation runs, in the env of ``config`` alone (the checkpoint's
+    ``env_config``)."""
     episode_length: int = 75
     """Timeout of goal-reaching episodes (a truncation)."""
     goal_dim: int | None = None
@@ -193,8 +198,8 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     """Check every field's range before training starts (one-line :class:`ConfigError`).
 
     Besides the per-field ranges: a PPO batch must hold at least one minibatch, the
-    𝒱 regression at least one minibatch per round, and ``env.config`` may only name
-    fields of the environment's config dataclass.
+    𝒱 regression at least one minibatch per round, and ``env.config`` and
+    ``env.train_config`` may only name fields of the environment's config dataclass.
     """
     import envs_mjx
 
@@ -217,10 +222,11 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         raise V.ConfigError(f"env.name = {cfg.env.name!r}: must be one of "
                             f"{', '.join(envs_mjx.names())}")
     known = env_config_fields(cfg.env.name)
-    unknown = sorted(set(cfg.env.config) - set(known))
-    if unknown:
-        raise V.ConfigError(f"env.config.{unknown[0]}: {cfg.env.name} has no such setting; "
-                            f"known: {', '.join(known)}")
+    for section in ("config", "train_config"):
+        unknown = sorted(set(getattr(cfg.env, section)) - set(known))
+        if unknown:
+            raise V.ConfigError(f"env.{section}.{unknown[0]}: {cfg.env.name} has no such "
+                                f"setting; known: {', '.join(known)}")
     return cfg
 
 
@@ -303,8 +309,8 @@ def settings(cfg: TrainConfig) -> list[Setting]:
             key, value, base = f"{prefix}{f.name}", getattr(node, f.name), getattr(default, f.name)
             if dataclasses.is_dataclass(value):
                 walk(value, base, f"{key}.")
-            elif key == "env.config":
-                out.extend(_env_settings(cfg.env.name, value))
+            elif key in ("env.config", "env.train_config"):
+                out.extend(_env_settings(cfg.env.name, value, key))
             else:
                 out.append(Setting(key, value, base, docs.get(f.name, "")))
 
@@ -312,12 +318,12 @@ def settings(cfg: TrainConfig) -> list[Setting]:
     return out
 
 
-def _env_settings(env_name: str, overrides: Mapping[str, Any]) -> list[Setting]:
+def _env_settings(env_name: str, overrides: Mapping[str, Any], prefix: str) -> list[Setting]:
     config_cls = env_config_class(env_name)
     if config_cls is None:
         return []
     docs, defaults = field_docs(config_cls), config_cls()
-    return [Setting(f"env.config.{f.name}", overrides.get(f.name, getattr(defaults, f.name)),
+    return [Setting(f"{prefix}.{f.name}", overrides.get(f.name, getattr(defaults, f.name)),
                     getattr(defaults, f.name), docs.get(f.name, ""))
             for f in dataclasses.fields(config_cls)]
 
@@ -394,6 +400,13 @@ def parse_value(text: str, like: Any) -> Any:
             return float(text)
         except ValueError:
             raise ValueError(f"expected a number, got {text!r}") from None
+    if isinstance(like, tuple) and like and isinstance(like[0], tuple):
+        try:  # pairs, e.g. ``(0,0),(1,1)``
+            value = ast.literal_eval(text)
+        except (ValueError, SyntaxError):
+            raise ValueError(f"expected a tuple of tuples such as (0,0),(1,1), got {text!r}"
+                             ) from None
+        return tuple(tuple(x) if isinstance(x, (tuple, list)) else x for x in value)
     if isinstance(like, tuple):
         body = text.strip().strip("()[]")
         items = [x.strip().strip("'\"") for x in body.split(",") if x.strip()]

@@ -39,9 +39,12 @@ from gcrl_ltl.training import validation as V
 from gcrl_ltl.training.sanity import evaluate_goal_reaching, goal_value_sanity
 
 
-def build_env(env_cfg: C.EnvConfig, on_reach: str = "terminate") -> GoalEnv:
-    """The goal-conditioned env of a config (``on_reach="resample"`` for 𝒱 data)."""
-    base = envs_mjx.make(env_cfg.name, **dict(env_cfg.config))
+def build_env(env_cfg: C.EnvConfig, on_reach: str = "terminate", training: bool = False
+              ) -> GoalEnv:
+    """The goal-conditioned env of a config (``on_reach="resample"`` for 𝒱 data);
+    ``training=True`` adds ``env_cfg.train_config`` (the episodes the learner collects)."""
+    base = envs_mjx.make(env_cfg.name, **{**env_cfg.config,
+                                          **(env_cfg.train_config if training else {})})
     if env_cfg.primitives:
         from gcrl_ltl.acting.agent_envs import resolve
         from gcrl_ltl.training.primitives import PrimitiveActionEnv
@@ -503,11 +506,11 @@ def train_goal_conditioned(
     if logdir is not None:
         V.check_writable_dir("--logdir", logdir)
         progress_fn = _both(progress_fn, tensorboard_logger(logdir))
-    env = build_env(cfg.env)
+    env = build_env(cfg.env)  # the env the agent acts in: sanity evaluation, metadata
     if cfg.algorithm == "gcsl":
-        env_resample = build_env(cfg.env, on_reach="resample")
-        trainer, ts, log = run_gcsl(env_resample, cfg, state_path, resume, progress,
-                                    stop_after, progress_fn, max_seconds)
+        trainer, ts, log = run_gcsl(build_env(cfg.env, on_reach="resample", training=True),
+                                    cfg, state_path, resume, progress, stop_after,
+                                    progress_fn, max_seconds)
         if log["updates"] < cfg.gcsl.num_updates and "stopped" not in log:
             return ck.paths(state_path)[0]
         params = dict(ts.params)
@@ -516,7 +519,8 @@ def train_goal_conditioned(
                "relabelled maximum likelihood for the policy, hindsight returns for V and Q, "
                "and the goal-value function regressed with it (Eq. 5)")
     else:
-        trainer, ts, log = run_ppo(env, cfg, state_path, resume, progress, stop_after,
+        trainer, ts, log = run_ppo(build_env(cfg.env, training=True) if cfg.env.train_config
+                                   else env, cfg, state_path, resume, progress, stop_after,
                                    progress_fn=progress_fn, max_seconds=max_seconds)
         if log["updates"] < cfg.ppo.num_updates and "stopped" not in log:
             return ck.paths(state_path)[0]
@@ -548,6 +552,8 @@ def train_goal_conditioned(
         cfg = C.replace(cfg, **{"goal_value.input": "concat", "goal_value.head": "sigmoid",
                                 "goal_value.first_step": "critic"})
     evaluation = evaluate_goal_reaching(env, trainer.nets, params, cfg)
+    if cfg.algorithm == "gcsl":  # 𝒱 is checked from the starts the agent acts from
+        env_resample = build_env(cfg.env, on_reach="resample")
     evaluation["goal_value"] = goal_value_sanity(env_resample, trainer.nets, params, cfg)
     device = jax.devices()[0]
     meta = {
