@@ -666,12 +666,6 @@ SUBGOAL_BUDGET = 1000
 """Env steps per sub-goal in the paper's evaluation (App. E.1)."""
 _REACHABLE = tuple(p for p in PROPOSITIONS
                    if tuple(int(x) for x in p.split("_")[1:]) not in OBSTACLE_ROOMS)
-_TRAINING_STARTS = ((START_ROOM,) * (len(_REACHABLE) - 1)
-                    + tuple(tuple(int(x) for x in p.split("_")[1:]) for p in _REACHABLE
-                            if p != "room_{}_{}".format(*START_ROOM)))
-"""Training episodes start half in the paper's start room (where 𝒱 is queried), half in
-one of the 13 other free rooms: data that leave every room, which the runs from (0, 0)
-alone hardly had (the CPU agent went right past (0, 1) when told to go up)."""
 
 
 def _ant_preset(num_envs: int, buffer_size: int, eval_envs: int) -> dict:
@@ -679,20 +673,20 @@ def _ant_preset(num_envs: int, buffer_size: int, eval_envs: int) -> dict:
     3e6 env steps (Table 2), 1000-step episodes from the start room, (256, 256, 256)
     networks, policy lr 5e-4 / minibatch 512, 𝒱 lr 1e-3 / minibatch 100, γ 0.99.
     Goals are drawn among the rooms that can hold (the obstacles cover two centres;
-    their values are learned from hindsight, as 0). Training episodes start in any free
-    room (`_TRAINING_STARTS`, half in the start room; Alg. 2's ``s0 ~ S``); the agent is
-    evaluated from the paper's start. Policy tuples use hindsight up to 400 steps
-    (`gcsl.max_hindsight`, one room pitch at the primitives' ~0.55 m/s is ~330 steps):
-    with Alg. 2's every-h relabelling of long random walks the maximum-likelihood policy
-    hardly learns (LetterWorld: policy mode 0.19, with a bound 0.58)."""
+    their values are learned from hindsight, as 0). Policy tuples use hindsight up to
+    200 steps (`gcsl.max_hindsight`): with Alg. 2's every-h relabelling of long random
+    walks the maximum-likelihood policy hardly learns (LetterWorld: policy mode 0.19,
+    with a bound 0.58). Episodes start in the start room only: starting half of them in
+    the 13 other free rooms (`env.train_config.start_rooms`) with hindsight up to 400
+    made the CPU agent worse (README)."""
     return {
         "algorithm": "gcsl",
         "env.episode_length": SUBGOAL_BUDGET, "env.goal_dim": 24, "env.discrete": True,
         "env.primitives": "ant_primitives", "env.primitive_temperature": 1.0,
-        "env.goal_props": _REACHABLE, "env.train_config": {"start_rooms": _TRAINING_STARTS},
+        "env.goal_props": _REACHABLE,
         "gcsl.num_envs": num_envs, "gcsl.horizon": SUBGOAL_BUDGET,
         "gcsl.total_steps": 3_000_000, "gcsl.buffer_size": buffer_size, "gcsl.epochs": 4,
-        "gcsl.max_hindsight": 400, "gcsl.seed": 0,
+        "gcsl.max_hindsight": 200, "gcsl.seed": 0,
         "goal_value.length": SUBGOAL_BUDGET, "eval.num_envs": eval_envs,
         "checkpoint_every": 5,
     }

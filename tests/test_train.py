@@ -205,6 +205,7 @@ def test_pairs_parse_from_the_command_line():
     like = ((0, 0),)
     assert C.parse_value("(0,1),(3, 3)", like) == ((0, 1), (3, 3))
     assert C.parse_value("[[2, 2]]", like) == ((2, 2),)
+    assert C.parse_value("(0, 0)", like) == ((0, 0),)  # one pair, as `gcrl-ltl config` prints
     with pytest.raises(ValueError, match="tuple of tuples"):
         C.parse_value("(0,1", like)
 

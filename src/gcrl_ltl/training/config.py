@@ -406,6 +406,9 @@ def parse_value(text: str, like: Any) -> Any:
         except (ValueError, SyntaxError):
             raise ValueError(f"expected a tuple of tuples such as (0,0),(1,1), got {text!r}"
                              ) from None
+        if isinstance(value, (tuple, list)) and not any(isinstance(x, (tuple, list))
+                                                        for x in value):
+            value = (value,)  # one pair, as ``(0, 0)`` prints
         return tuple(tuple(x) if isinstance(x, (tuple, list)) else x for x in value)
     if isinstance(like, tuple):
         body = text.strip().strip("()[]")
