@@ -198,7 +198,9 @@ def test_train_config_changes_the_training_episodes_only():
     assert (learner.config.pool_seed, learner.config.copies) == (3, 1)
     assert (acting.config.pool_seed, acting.config.copies) == (0, 1)
     assert C.to_dict(cfg)["env"]["train_config"] == {"pool_seed": 3}
-    assert "env.train_config.pool_seed" in {s.key for s in C.settings(cfg)}
+    shown = {s.key: s.value for s in C.settings(cfg)}
+    assert shown["env.train_config.pool_seed"] == 3 and shown["env.config.pool_seed"] == 0
+    assert shown["env.train_config.copies"] == 1  # training's copies: env.config's
 
 
 def test_pairs_parse_from_the_command_line():

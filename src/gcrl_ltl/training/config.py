@@ -309,8 +309,10 @@ def settings(cfg: TrainConfig) -> list[Setting]:
             key, value, base = f"{prefix}{f.name}", getattr(node, f.name), getattr(default, f.name)
             if dataclasses.is_dataclass(value):
                 walk(value, base, f"{key}.")
-            elif key in ("env.config", "env.train_config"):
+            elif key == "env.config":
                 out.extend(_env_settings(cfg.env.name, value, key))
+            elif key == "env.train_config":  # what training uses: on top of env.config
+                out.extend(_env_settings(cfg.env.name, {**cfg.env.config, **value}, key))
             else:
                 out.append(Setting(key, value, base, docs.get(f.name, "")))
 
