@@ -337,17 +337,22 @@ class Ant16RoomsConfig:
     contact cost of Eq. 8."""
 
     def __post_init__(self):
+        given = self.start_rooms
+        if isinstance(given, (tuple, list)) and len(given) == 2 and all(
+                isinstance(x, int) for x in given):
+            given = (given,)  # one room written as a bare pair, `(1, 2)`
         try:  # JSON metadata and `--set` give lists: store tuples of two ints
-            rooms = tuple((int(r), int(c)) for r, c in self.start_rooms)
+            rooms = tuple((int(r), int(c)) for r, c in given)
         except (TypeError, ValueError):
             raise ValueError("start_rooms must be (row, column) pairs, e.g. ((0, 0), (1, 1)): "
                              f"{self.start_rooms!r}") from None
+        if not rooms:
+            raise ValueError("start_rooms: give at least one (row, column) room")
         bad = [rc for rc in rooms if not (0 <= rc[0] < ROOMS and 0 <= rc[1] < ROOMS)
                or rc in OBSTACLE_ROOMS]
-        if not rooms or bad:
-            raise ValueError(f"start_rooms: {bad[0] if bad else 'none given'} is not a room "
-                             f"without an obstacle (rows and columns 0-{ROOMS - 1}; obstacles "
-                             f"in {OBSTACLE_ROOMS})")
+        if bad:
+            raise ValueError(f"start_rooms: {bad[0]} is not a room without an obstacle (rows "
+                             f"and columns 0-{ROOMS - 1}; obstacles in {OBSTACLE_ROOMS})")
         object.__setattr__(self, "start_rooms", rooms)
         if self.solver not in ("Newton", "CG"):
             raise ValueError(f"solver must be Newton or CG: {self.solver!r}")

@@ -135,13 +135,15 @@ def test_training_starts_are_drawn_among_the_given_rooms():
     assert near.any(axis=1).all()
     assert 0.65 < near[:, 0].mean() < 0.85  # (0, 1) is 3 of the 4 entries
     assert Ant16Rooms(start_rooms=[[1, 1]]).config.start_rooms == ((1, 1),)  # as JSON gives
+    assert Ant16RoomsConfig(start_rooms=(1, 2)).start_rooms == ((1, 2),)  # one bare pair
 
 
 @pytest.mark.parametrize("rooms, message", [
     (((1, 0),), "not a room without an obstacle"),
     (((0, 4),), "not a room without an obstacle"),
-    ((), "none given"),
-    ((0, 1), "must be \\(row, column\\) pairs"),
+    ((), "give at least one"),
+    ((0, 1, 2), "must be \\(row, column\\) pairs"),
+    ("ab", "must be \\(row, column\\) pairs"),
 ])
 def test_bad_start_rooms_are_refused(rooms, message):
     with pytest.raises(ValueError, match=message):
