@@ -56,6 +56,12 @@ def build_env(env_cfg: C.EnvConfig, on_reach: str = "terminate", training: bool 
                    goal_props=env_cfg.goal_props or None)
 
 
+def learner_env(env_cfg: C.EnvConfig, acting: GoalEnv, on_reach: str = "terminate") -> GoalEnv:
+    """The env the learner collects in: ``acting`` itself (built by :func:`build_env` with
+    the same ``on_reach``) unless ``env_cfg.train_config`` changes it."""
+    return build_env(env_cfg, on_reach, training=True) if env_cfg.train_config else acting
+
+
 LINES = "lines"
 """``progress=LINES``: instead of bars, a plain line at most every `LINE_EVERY_S`
 seconds (logs of long runs, ``gcrl-ltl train --no-progress``)."""
@@ -508,9 +514,10 @@ def train_goal_conditioned(
         progress_fn = _both(progress_fn, tensorboard_logger(logdir))
     env = build_env(cfg.env)  # the env the agent acts in: sanity evaluation, metadata
     if cfg.algorithm == "gcsl":
-        trainer, ts, log = run_gcsl(build_env(cfg.env, on_reach="resample", training=True),
-                                    cfg, state_path, resume, progress, stop_after,
-                                    progress_fn, max_seconds)
+        env_resample = build_env(cfg.env, on_reach="resample")  # also 𝒱's sanity check
+        trainer, ts, log = run_gcsl(learner_env(cfg.env, env_resample, "resample"), cfg,
+                                    state_path, resume, progress, stop_after, progress_fn,
+                                    max_seconds)
         if log["updates"] < cfg.gcsl.num_updates and "stopped" not in log:
             return ck.paths(state_path)[0]
         params = dict(ts.params)
@@ -519,9 +526,9 @@ def train_goal_conditioned(
                "relabelled maximum likelihood for the policy, hindsight returns for V and Q, "
                "and the goal-value function regressed with it (Eq. 5)")
     else:
-        trainer, ts, log = run_ppo(build_env(cfg.env, training=True) if cfg.env.train_config
-                                   else env, cfg, state_path, resume, progress, stop_after,
-                                   progress_fn=progress_fn, max_seconds=max_seconds)
+        trainer, ts, log = run_ppo(learner_env(cfg.env, env), cfg, state_path, resume,
+                                   progress, stop_after, progress_fn=progress_fn,
+                                   max_seconds=max_seconds)
         if log["updates"] < cfg.ppo.num_updates and "stopped" not in log:
             return ck.paths(state_path)[0]
         # 𝒱 data at the temperature the agent acts with (the spec's, or the trained one), since
@@ -552,8 +559,6 @@ def train_goal_conditioned(
         cfg = C.replace(cfg, **{"goal_value.input": "concat", "goal_value.head": "sigmoid",
                                 "goal_value.first_step": "critic"})
     evaluation = evaluate_goal_reaching(env, trainer.nets, params, cfg)
-    if cfg.algorithm == "gcsl":  # 𝒱 is checked from the starts the agent acts from
-        env_resample = build_env(cfg.env, on_reach="resample")
     evaluation["goal_value"] = goal_value_sanity(env_resample, trainer.nets, params, cfg)
     device = jax.devices()[0]
     meta = {
