@@ -463,8 +463,28 @@ class Ant16Rooms(Env):
 
     @property
     def goal_dim(self) -> int:
-        """Size of the goal vectors for this env (24, as ZoneEnv's)."""
+        """Size of the random goal vectors for this env (24, as ZoneEnv's)."""
         return 24
+
+    # ------------------------------------------------------------- achieved goals
+    def achieved_goal(self, obs: jax.Array) -> jax.Array:
+        """The goal a state achieves, read from its observation: the scaled torso (x, y).
+
+        The goal space of ``GoalEnv(goal_space="achieved")``: a goal is a place, and
+        GCSL may relabel a step with the place of any later state (Alg. 2, step 4).
+
+        Args:
+          obs: float[..., 29 + K], observations (features after the env's 29 are not read).
+
+        Returns:
+          float32[..., 2].
+        """
+        return jnp.asarray(obs[..., :2], jnp.float32)
+
+    def proposition_goals(self) -> jax.Array:
+        """float32[16, 2]: each room's goal in the `achieved_goal` space, its centre
+        (x, y) · `POSITION_SCALE`, in `propositions` order."""
+        return jnp.asarray(room_centres() * POSITION_SCALE, jnp.float32)
 
     # ----------------------------------------------------------------------- API
     def reset(self, rng: jax.Array) -> State:

@@ -71,6 +71,9 @@ def test_relabelling_gives_the_first_later_occurrences_within_each_episode():
     np.testing.assert_array_equal(left[:, 0], [6, 5, 4, 3, 2, 1])
     assert (left[:3, 1] >= UNCENSORED).all()  # terminated: its zeros are exact
     np.testing.assert_array_equal(left[3:, 1], [2, 1, 1])
+    # stored later states of the same episode (none after an episode's or the data's end)
+    np.testing.assert_array_equal(rel.ahead, [[5, 2], [4, 1], [3, 0], [2, 1], [1, 0],
+                                              [0, 0]])
 
     targets, mask = hindsight_targets(rel.reach_in, rel.left, gamma=0.5, censor_horizon=2)
     targets, mask = np.asarray(targets), np.asarray(mask)
@@ -90,11 +93,12 @@ def test_minibatch_indices_respect_relabelled_goals_and_episode_bounds():
     labels = np.concatenate([np.zeros((1, 2, 3), bool), next_labels[:-1]])  # L(s_t)
     labels[3, 1] = labels[5, 1] = False  # first states after the resets: unknown
     steps = Steps(jnp.zeros((6, 2, 1)), jnp.zeros((6, 2), jnp.int32), jnp.asarray(labels),
-                  rel.reach_in, rel.left, rel.seg_start)
+                  rel.reach_in, rel.left, rel.seg_start, rel.ahead)
     buf = buffer_insert(buffer_init(4, 6, 1, 3), steps)
     sample = jax.jit(sample_indices, static_argnums=(2, 3, 4, 5))
     idx = sample(jax.random.key(0), buf, 4, 64, 32, 0.5, 0)
     idx = jax.tree.map(lambda x: np.asarray(x).reshape(-1), idx)
+    assert not idx.pi_achieved.any()  # no achieved-goal tuples unless asked
     assert idx.pi_valid.all() and set(idx.pi_slot) == {0, 1} and set(idx.v_slot) == {0, 1}
     reach = np.asarray(rel.reach_in)
     assert (reach[idx.pi_t, idx.pi_slot, idx.pi_goal] > 0).all()
@@ -107,6 +111,34 @@ def test_minibatch_indices_respect_relabelled_goals_and_episode_bounds():
                          sample(jax.random.key(0), buf, 4, 64, 32, 0.5, 2))
     h = reach[short.pi_t, short.pi_slot, short.pi_goal]
     assert set(h) == {1, 2}  # max_hindsight = 2
+
+
+def test_achieved_goal_tuples_take_a_later_state_of_the_same_episode():
+    next_labels, term, trunc = _hand_made_collection()
+    rel = relabel(jnp.asarray(next_labels), jnp.asarray(term), jnp.asarray(trunc))
+    labels = np.concatenate([np.zeros((1, 2, 3), bool), next_labels[:-1]])
+    steps = Steps(jnp.zeros((6, 2, 1)), jnp.zeros((6, 2), jnp.int32), jnp.asarray(labels),
+                  rel.reach_in, rel.left, rel.seg_start, rel.ahead)
+    buf = buffer_insert(buffer_init(4, 6, 1, 3), steps)
+    sample = jax.jit(sample_indices, static_argnums=(2, 3, 4, 5, 6, 7))
+    ahead, seg = np.asarray(rel.ahead), np.asarray(rel.seg_start)
+    for max_h in (0, 2):
+        idx = jax.tree.map(lambda x: np.asarray(x).reshape(-1),
+                           sample(jax.random.key(1), buf, 4, 256, 32, 0.5, max_h, 0.75))
+        ach = idx.pi_achieved
+        assert 0.4 < ach.mean() < 0.75  # 0.75 of the rows, less those with nothing later
+        t, n, f = idx.pi_t[ach], idx.pi_slot[ach], idx.pi_future[ach]
+        h = f - t
+        assert (h >= 1).all() and (h <= ahead[t, n]).all()
+        assert (seg[f, n] == seg[t, n]).all()  # never past the episode's end
+        if max_h:
+            assert set(h) == {1, 2}
+        else:
+            assert h.max() == 5
+        assert idx.pi_valid.all()
+        # the others are proposition tuples, as without achieved goals
+        reach = np.asarray(rel.reach_in)
+        assert (reach[idx.pi_t[~ach], idx.pi_slot[~ach], idx.pi_goal[~ach]] > 0).all()
 
 
 def test_floyd_warshall_matches_scipy_and_its_hops_follow_shortest_paths():
@@ -162,7 +194,7 @@ def _trajectories(*values, t=2, p=2):
     full = lambda *shape: jnp.broadcast_to(v.reshape(1, -1, *[1] * len(shape)),  # noqa: E731
                                            (t, len(values), *shape))
     return Steps(full(1).astype(jnp.float32), full(), jnp.zeros((t, len(values), p), bool),
-                 full(p), full(), full())
+                 full(p), full(), full(), full())
 
 
 def test_replay_buffer_ring_wraps_and_samples_only_filled_slots():
@@ -314,3 +346,81 @@ def test_collection_repeats_the_previous_action_with_the_persistence_probability
     expected = persistence + (1.0 - persistence) * 0.25
     assert abs(same - expected) < 0.03
     assert len(np.unique(action[0])) == 4  # the first step is always sampled
+
+
+# ----------------------------------------------------------------------------- achieved goals
+
+
+class _GridWalk:
+    """A point on a 15 x 15 grid that sees its own (x, y) / 14; 4 moves; propositions at
+    the four corners. It has an achieved-goal space: the observed position."""
+
+    propositions = ("sw", "se", "nw", "ne")
+    observation_size, action_size, discrete_actions = 2, 4, True
+    _corners = jnp.array([[0, 0], [14, 0], [0, 14], [14, 14]], jnp.int32)
+    _moves = jnp.array([[1, 0], [-1, 0], [0, 1], [0, -1]], jnp.int32)
+
+    def reset(self, rng):
+        from brax.envs.base import State
+
+        xy = jax.random.randint(rng, (2,), 6, 9)
+        z = jnp.zeros(())
+        return State(xy, (xy / 14.0).astype(jnp.float32), z, z, {}, {})
+
+    def step(self, state, action):
+        xy = jnp.clip(state.pipeline_state + self._moves[action], 0, 14)
+        return state.replace(pipeline_state=xy, obs=(xy / 14.0).astype(jnp.float32))
+
+    def labels(self, state):
+        return jnp.all(self._corners == state.pipeline_state, axis=-1)
+
+    def achieved_goal(self, obs):
+        return obs[..., :2]
+
+    def proposition_goals(self):
+        return self._corners / 14.0
+
+
+def test_goal_env_in_an_achieved_goal_space():
+    from gcrl_ltl.goal_values.goals import GoalEnv
+
+    env = GoalEnv(_GridWalk(), 30, goal_space="achieved")
+    np.testing.assert_allclose(env.goal_vectors, [[0, 0], [1, 0], [0, 1], [1, 1]])
+    obs = jnp.array([[0.25, 0.5], [1.0, 1.0]])  # any point of the goal space
+    np.testing.assert_allclose(env.achieved_goal(obs), obs)
+    np.testing.assert_allclose(env.vector_observation(obs[0], jnp.array([0.5, 0.75])),
+                               [0.25, 0.5, 0.5, 0.75])
+    np.testing.assert_allclose(env.goal_observation(obs[0], 3), [0.25, 0.5, 1.0, 1.0])
+    with pytest.raises(ValueError, match="no achieved-goal space"):
+        GoalEnv(_letters_goal_env().env, 10, goal_space="achieved")
+    with pytest.raises(ValueError, match="goal_space must be one of"):
+        GoalEnv(_GridWalk(), 30, goal_space="states")
+    with pytest.raises(ValueError, match="needs GoalEnv"):
+        GoalEnv(_GridWalk(), 30).achieved_goal(obs)
+    with pytest.raises(ValueError, match="achieved_goals > 0"):
+        make_gcsl_trainer(GoalEnv(_GridWalk(), 30), GCSLConfig(horizon=30, achieved_goals=1.0))
+
+
+def test_gcsl_with_achieved_goals_learns_from_every_state():
+    # From the grid's middle a corner is 12-16 moves away: a random walk of 40 steps seldom
+    # gets there, so few steps are relabelled with a corner; every step has later states.
+    from gcrl_ltl.goal_values.goals import GoalEnv
+
+    env = GoalEnv(_GridWalk(), 40, on_reach="resample", goal_space="achieved")
+    rates = {}
+    for share in (0.0, 1.0):
+        cfg = GCSLConfig(num_envs=32, horizon=40, total_steps=32 * 40 * 30,
+                         buffer_size=32 * 40 * 10, epochs=2, minibatch_size=128, lr=2e-3,
+                         gamma=0.9, max_hindsight=12, achieved_goals=share, use_graph=False,
+                         policy_hidden=HIDDEN, value_hidden=HIDDEN, q_hidden=HIDDEN,
+                         goal_value_hidden=HIDDEN)
+        trainer = make_gcsl_trainer(env, cfg)
+        ts = trainer.init(jax.random.key(0))
+        hist = []
+        for _ in range(cfg.num_updates):
+            ts, m = trainer.update(ts)
+            hist.append(float(m.success_rate))
+        rates[share] = (hist[0], np.mean(hist[-5:]))
+    assert rates[1.0][0] < 0.5  # the first collection is a random walk
+    assert rates[1.0][1] > 0.9, rates
+    assert rates[1.0][1] > rates[0.0][1] + 0.1, rates

@@ -10,6 +10,7 @@ from toy_envs import ChainGoalEnv
 from gcrl_ltl.training import checkpoint as ck
 from gcrl_ltl.training import config as C
 from gcrl_ltl.training.train import PlainProgress, run_ppo, train_goal_conditioned
+from gcrl_ltl.training.validation import ConfigError
 
 
 def test_preset_and_overrides():
@@ -126,6 +127,9 @@ def test_resume_may_extend_the_run_but_names_fields_that_change_the_result(tmp_p
     ("env.config.nope=1", "env.config.nope: letters has no such setting"),
     ("env.train_config.nope=1", "env.train_config.nope: letters has no such setting"),
     ("env.name=zones", "chosen by the ENV argument"),
+    ("gcsl.achieved_goals=0.5", "needs env.goal_space=achieved"),
+    ("env.goal_space=achieved", "letters has no achieved-goal space"),
+    ("env.goal_space=states", "env.goal_space = 'states': must be one of"),
     ("next_labels.per_proposition=true", "letters declares no proposition_sensors"),
 ])
 def test_bad_settings_are_refused_before_training(tmp_path, override, message):
@@ -210,6 +214,20 @@ def test_pairs_parse_from_the_command_line():
     assert C.parse_value("(0, 0)", like) == ((0, 0),)  # one pair, as `gcrl-ltl config` prints
     with pytest.raises(ValueError, match="tuple of tuples"):
         C.parse_value("(0,1", like)
+
+
+def test_none_unsets_a_setting_that_may_be_none():
+    cfg = C.get_preset("ant16rooms_cpu", "ant16rooms")
+    assert cfg.env.goal_dim == 24
+    cfg = C.apply_overrides(cfg, ["env.goal_dim=none", "env.goal_space=achieved",
+                                  "gcsl.achieved_goals=1"])
+    assert (cfg.env.goal_dim, cfg.env.goal_space, cfg.gcsl.achieved_goals) == (
+        None, "achieved", 1.0)
+    C.validate(cfg)
+    with pytest.raises(ConfigError, match="leave env.goal_dim unset"):
+        C.validate(C.apply_overrides(cfg, ["env.goal_dim=2"]))
+    with pytest.raises(ValueError, match="expected an integer, got 'none'"):
+        C.apply_overrides(cfg, ["gcsl.seed=none"])  # an int that may not be None
 
 
 def test_a_time_box_finishes_and_saves_the_agent_trained_so_far(tmp_path):

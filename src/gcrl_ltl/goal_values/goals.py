@@ -12,6 +12,13 @@ the reward is 1 on the step where g's label becomes true.
   among the goals whose label does not hold now; only the timeout ends the
   episode.
 
+Goal vectors: by default a fixed random vector per proposition (the paper's
+representation for ZoneEnv and LetterWorld). An env that has an achieved-goal space
+(`achieved_goal(obs)`, the goal a state achieves, and `proposition_goals()`, where each
+proposition lies in that space; the Ant: torso position and room centres) can be
+wrapped with `goal_space="achieved"`: then any state is a goal, and GCSL may relabel a
+step with a later state (Alg. 2).
+
 A fresh episode (first reset or auto-reset) draws a new layout and a new goal
 whose label does not already hold, so no episode starts solved.
 
@@ -33,6 +40,17 @@ from gcrl_ltl.rl.wrappers import GOAL, LABELS, EpisodeWrapper
 DEFAULT_GOAL_DIM = 24
 """Goal vector size for envs that do not declare `goal_dim` (ZoneEnv's 24, App. G.2)."""
 _MAX_RESET_TRIES = 16
+
+
+GOAL_SPACES = ("random", "achieved")
+"""`GoalEnv`'s `goal_space` values."""
+
+
+def has_achieved_goals(env: Env) -> bool:
+    """Whether `env` (or what it wraps) defines an achieved-goal space: `achieved_goal(obs)`
+    and `proposition_goals()` (e.g. the Ant's torso position and the room centres)."""
+    return callable(getattr(env, "achieved_goal", None)) and callable(
+        getattr(env, "proposition_goals", None))
 
 
 def random_goal_vectors(num_goals: int, goal_dim: int, seed: int = 0) -> jax.Array:
@@ -64,6 +82,7 @@ class GoalEnv(EpisodeWrapper):
         goal_seed: int = 0,
         on_reach: str = "terminate",
         goal_props: Sequence[int | str] | None = None,
+        goal_space: str = "random",
     ):
         """Wraps `env`.
 
@@ -78,13 +97,27 @@ class GoalEnv(EpisodeWrapper):
           on_reach: "terminate" or "resample" (see the module docstring).
           goal_props: propositions (indices or names) goals are drawn from;
             default all.
+          goal_space: where the default goal vectors come from (`GOAL_SPACES`):
+            "random", `random_goal_vectors` (the paper's ZoneEnv and LetterWorld);
+            "achieved", the env's own goal space: `env.proposition_goals()` [P, G],
+            with `env.achieved_goal(obs)` the goal any state achieves (`achieved_goal`),
+            so that a learner may relabel a step with a later state (Alg. 2).
         """
         super().__init__(env, episode_length)
         if on_reach not in ("terminate", "resample"):
             raise ValueError(f"on_reach must be 'terminate' or 'resample', got {on_reach!r}")
         self.on_reach = on_reach
         props = tuple(env.propositions)
-        if goal_vectors is None:
+        if goal_space not in GOAL_SPACES:
+            raise ValueError(f"goal_space must be one of {GOAL_SPACES}, got {goal_space!r}")
+        if goal_space == "achieved" and not has_achieved_goals(env):
+            raise ValueError(f"goal_space='achieved': {type(env).__name__} has no achieved-goal "
+                             "space (it defines no achieved_goal/proposition_goals); use "
+                             "'random'")
+        self.goal_space = goal_space
+        if goal_vectors is None and goal_space == "achieved":
+            goal_vectors = env.proposition_goals()
+        elif goal_vectors is None:
             goal_dim = goal_dim or getattr(env, "goal_dim", DEFAULT_GOAL_DIM)
             goal_vectors = random_goal_vectors(len(props), goal_dim, goal_seed)
         goal_vectors = jnp.asarray(goal_vectors, jnp.float32)
@@ -140,11 +173,29 @@ class GoalEnv(EpisodeWrapper):
         Returns:
           float32[..., B + G].
         """
-        vec = self._goal_vectors[jnp.asarray(goal, jnp.int32)]
+        return self.vector_observation(base_obs, self._goal_vectors[jnp.asarray(goal, jnp.int32)])
+
+    def vector_observation(self, base_obs: jax.Array, vec: jax.Array) -> jax.Array:
+        """The observation conditioned on a goal vector (any point of the goal space).
+
+        Args:
+          base_obs: float[..., B] base observations.
+          vec: float[..., G] goal vectors (broadcast against `base_obs[..., 0]`).
+
+        Returns:
+          float32[..., B + G].
+        """
         lead = jnp.broadcast_shapes(base_obs.shape[:-1], vec.shape[:-1])
         return jnp.concatenate(
             [jnp.broadcast_to(base_obs, (*lead, base_obs.shape[-1])).astype(jnp.float32),
              jnp.broadcast_to(vec, (*lead, vec.shape[-1]))], axis=-1)
+
+    def achieved_goal(self, base_obs: jax.Array) -> jax.Array:
+        """float32[..., G]: the goal each base observation ``[..., B]`` achieves
+        (``goal_space="achieved"`` only)."""
+        if self.goal_space != "achieved":
+            raise ValueError("achieved_goal needs GoalEnv(goal_space='achieved')")
+        return self.env.achieved_goal(base_obs)
 
     def with_goal(self, base_state: State, goal: jax.Array) -> State:
         """Conditions an environment state on `goal` (the first state of an episode).

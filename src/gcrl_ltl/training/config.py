@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from gcrl_ltl.goal_values.goal_value_train import GoalValueConfig
+from gcrl_ltl.goal_values.goals import GOAL_SPACES, has_achieved_goals
 from gcrl_ltl.goal_values.next_labels import NextLabelConfig
 from gcrl_ltl.rl.ppo import PPOConfig
 from gcrl_ltl.training import validation as V
@@ -43,6 +44,12 @@ class EnvConfig:
     """Goal-vector size; None = the env's ``goal_dim`` (LetterWorld: 49)."""
     goal_seed: int = 0
     """Seed of the fixed random goal vectors."""
+    goal_space: str = "random"
+    """The goals' representation (``GoalEnv``'s ``goal_space``): ``"random"``, a fixed
+    random vector per proposition (the paper's ZoneEnv and LetterWorld; ``goal_dim`` and
+    ``goal_seed`` apply); ``"achieved"``, the env's own goal space, in which every state
+    achieves a goal (the Ant: torso position; rooms at their centres), so that GCSL can
+    relabel with later states (``gcsl.achieved_goals``)."""
     discrete: bool = True
     """Whether the env's actions are categorical."""
     primitives: str | None = None
@@ -147,6 +154,7 @@ def _rules() -> dict[str, V.Rule]:
         "env.episode_length": pos, "env.primitive_temperature": pos,
         "env.goal_seed": V.at_least(0),
         "env.goal_dim": (lambda v: v is None or v >= 1, "must be none (the env's) or >= 1"),
+        "env.goal_space": V.one_of(*GOAL_SPACES),
         "checkpoint_every": pos, "eval.num_envs": pos, "eval.seed": V.at_least(0),
     }
     for k in ("num_envs", "rollout_len", "total_steps", "epochs", "minibatches", "clip_eps",
@@ -182,7 +190,7 @@ def _rules() -> dict[str, V.Rule]:
         "gcsl.action_persistence": unit,
         "gcsl.j0_fraction": unit, "gcsl.censor_horizon": V.at_least(0),
         "gcsl.seed": V.at_least(0), "gcsl.activation": V.one_of(*ACTIVATIONS),
-        "gcsl.max_hindsight": V.at_least(0),
+        "gcsl.max_hindsight": V.at_least(0), "gcsl.achieved_goals": unit,
         **{f"gcsl.{k}": V.widths() for k in ("policy_hidden", "value_hidden", "q_hidden",
                                               "goal_value_hidden")},
     })
@@ -204,6 +212,12 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     import envs_mjx
 
     V.check_dataclass(cfg, _rules())
+    if cfg.gcsl.achieved_goals > 0 and cfg.env.goal_space != "achieved":
+        raise V.ConfigError(f"gcsl.achieved_goals = {cfg.gcsl.achieved_goals}: needs "
+                            "env.goal_space=achieved (goals that later states achieve)")
+    if cfg.env.goal_space == "achieved" and cfg.env.goal_dim is not None:
+        raise V.ConfigError(f"env.goal_dim = {cfg.env.goal_dim}: the achieved-goal space has "
+                            "the env's own size; leave env.goal_dim unset (none)")
     if cfg.algorithm == "gcsl" and cfg.gcsl.horizon > cfg.env.episode_length:
         raise V.ConfigError(f"gcsl.horizon = {cfg.gcsl.horizon}: must be at most "
                             f"env.episode_length = {cfg.env.episode_length}")
@@ -221,6 +235,10 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     if cfg.env.name not in envs_mjx.names():
         raise V.ConfigError(f"env.name = {cfg.env.name!r}: must be one of "
                             f"{', '.join(envs_mjx.names())}")
+    if cfg.env.goal_space == "achieved" and not has_achieved_goals(
+            envs_mjx.env_class(cfg.env.name)):
+        raise V.ConfigError(f"env.goal_space = achieved: {cfg.env.name} has no achieved-goal "
+                            "space (no achieved_goal/proposition_goals); use random")
     known = env_config_fields(cfg.env.name)
     for section in ("config", "train_config"):
         unknown = sorted(set(getattr(cfg.env, section)) - set(known))
@@ -439,8 +457,24 @@ def apply_overrides(cfg: TrainConfig, overrides: Iterable[str]) -> TrainConfig:
             node = _get(node, part)
         last = key.split(".")[-1]
         like = node.get(last) if isinstance(node, Mapping) else _get(node, last)
+        if text.strip().lower() == "none" and _admits_none(node, last):
+            cfg = replace(cfg, **{key: None})
+            continue
         cfg = replace(cfg, **{key: parse_value(text, like)})
     return cfg
+
+
+def _admits_none(node: Any, name: str) -> bool:
+    """Whether dataclass ``node``'s field ``name`` is declared ``X | None`` (``--set
+    env.goal_dim=none`` unsets a preset's value)."""
+    import types
+    import typing
+
+    if not dataclasses.is_dataclass(node):
+        return False
+    hint = typing.get_type_hints(type(node)).get(name)
+    return (typing.get_origin(hint) in (typing.Union, types.UnionType)
+            and type(None) in typing.get_args(hint))
 
 
 def to_dict(cfg: Any) -> dict[str, Any]:

@@ -9,7 +9,8 @@
    node, for at most ``graph_budget * horizon`` steps; then it runs ``π(.|s, g)``;
 2. **relabel** every step with each proposition's first later occurrence
    (:mod:`gcrl_ltl.training.gcsl_data`) and **insert** the trajectories into the ring buffer;
-   the goals reached become graph nodes;
+   the goals reached become graph nodes (in an achieved-goal space a share
+   ``achieved_goals`` of the policy tuples takes a later state's goal instead);
 3. ``epochs x minibatches`` Adam steps (``lax.scan``), each on fresh samples of the
    whole buffer: the policy by maximum likelihood of ``a_t`` given ``(s_t, g)`` for the
    relabelled goals; the critic ``V(s_t, g)`` and the Q head ``Q(s_t, g, a_t)`` (every
@@ -105,6 +106,13 @@ class GCSLConfig:
     """Adam learning rate of the policy, critic and Q head (App. G.4: 5e-4)."""
     gamma: float = 0.99
     """Discount of the hindsight returns (App. G.4: 0.99)."""
+    achieved_goals: float = 0.0
+    """Share of the policy tuples relabelled with the goal a later state achieves,
+    ``(s_t, g = s_{t+h}, a_t)`` (Alg. 2, step 4, writes every tuple so: 1.0), instead of a
+    proposition that holds later; needs an achieved-goal space (``env.goal_space =
+    "achieved"``, e.g. the Ant's torso position). Every state is a goal, so every step
+    teaches the policy, where the propositions (16 room centres) are rarely reached by an
+    early, nearly random behaviour. Critic, Q and 𝒱 stay on the propositions."""
     max_hindsight: int = 0
     """Policy tuples ``(s_t, g, a_t, h)`` only for ``h <= max_hindsight`` (0: every ``h``, as
     Alg. 2): the action of a step far from the goal it is relabelled with says little about
@@ -357,13 +365,18 @@ def make_gcsl_trainer(env: Any, cfg: GCSLConfig) -> GCSLTrainer:
     Args:
         env: one instance of a goal-conditioned env (``GoalEnv``'s protocol): ``reset``,
             ``step``, ``action_size``, ``base_observation_size``, ``goal_size``,
-            ``goal_vectors [P, G]``, ``goal_observation``, ``episode_length``, and
+            ``goal_vectors [P, G]``, ``goal_observation``, ``vector_observation`` (and
+            ``achieved_goal`` for ``cfg.achieved_goals``), ``episode_length``, and
             ``info["goal"]`` / ``info["labels"]``. Use ``on_reach="resample"``: with
             ``"terminate"`` reaching ``g`` cuts the trajectory (correct, less data).
         cfg: hyper-parameters.
     """
     if cfg.horizon > getattr(env, "episode_length", cfg.horizon):
         raise ValueError("GCSLConfig.horizon must not exceed the env's episode_length")
+    if cfg.achieved_goals > 0.0 and getattr(env, "goal_space", "random") != "achieved":
+        raise ValueError("GCSLConfig.achieved_goals > 0 relabels with the goals later states "
+                         "achieve: it needs an achieved-goal space (env.goal_space="
+                         "'achieved'), not random goal vectors")
     nets = make_networks(env.observation_size, env.action_size, True, PPOConfig(
         policy_hidden=cfg.policy_hidden, value_hidden=cfg.value_hidden, q_hidden=cfg.q_hidden,
         activation=cfg.activation))
@@ -381,11 +394,21 @@ def make_gcsl_trainer(env: Any, cfg: GCSLConfig) -> GCSLTrainer:
                          buffer_init(cfg.capacity, cfg.horizon, base_size, n_props),
                          jnp.zeros((n_props,), bool), k_run, jnp.zeros((), jnp.int32))
 
+    def policy_observation(i: Indices, d: Steps) -> jax.Array:
+        """``(s_t, g)`` of the policy tuples: a proposition's goal vector, or the goal
+        achieved at row ``pi_future`` where ``pi_achieved``."""
+        base = d.base_obs[i.pi_t, i.pi_slot]
+        vec = goal_vectors[i.pi_goal]
+        if cfg.achieved_goals > 0.0:
+            later = env.achieved_goal(d.base_obs[i.pi_future, i.pi_slot])
+            vec = jnp.where(i.pi_achieved[..., None], later, vec)
+        return env.vector_observation(base, vec)
+
     def sgd_step(carry, i: Indices, d: Steps):
         params, opt, gv_opt = carry
         target, mask = hindsight_targets(d.reach_in[i.v_t, i.v_slot], d.left[i.v_t, i.v_slot],
                                          cfg.gamma, cfg.censor_horizon)
-        batch = Batch(env.goal_observation(d.base_obs[i.pi_t, i.pi_slot], i.pi_goal),
+        batch = Batch(policy_observation(i, d),
                       d.action[i.pi_t, i.pi_slot], i.pi_valid, d.base_obs[i.v_t, i.v_slot],
                       d.action[i.v_t, i.v_slot], target, mask)
         agent = {k: params[k] for k in ("policy", "value", "q")}
@@ -411,13 +434,13 @@ def make_gcsl_trainer(env: Any, cfg: GCSLConfig) -> GCSLTrainer:
                             budget, act_name, cfg.action_persistence)
         rel = relabel(tr.next_labels, tr.termination, tr.truncation)
         buf = buffer_insert(ts.buffer, Steps(tr.base_obs, tr.action, tr.labels, rel.reach_in,
-                                             rel.left, rel.seg_start))
+                                             rel.left, rel.seg_start, rel.ahead))
         nodes = ts.nodes | tr.next_labels.any(axis=(0, 1))
 
         def epoch(carry, key):
             idx = sample_indices(key, buf, cfg.minibatches, cfg.minibatch_size,
                                  cfg.goal_value_minibatch_size, cfg.j0_fraction,
-                                 cfg.max_hindsight)
+                                 cfg.max_hindsight, cfg.achieved_goals)
             return jax.lax.scan(lambda c, i: sgd_step(c, i, buf.data), carry, idx)
 
         (params, opt, gv_opt), infos = jax.lax.scan(

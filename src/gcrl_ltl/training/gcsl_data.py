@@ -8,6 +8,11 @@ row stands for the relabelled tuples ``(s_t, g, a_t, h)``, one per proposition's
 first later occurrence (``reach_in_t[g] > 0``): ``P`` times less memory than
 storing the tuples, and the ``reach_in = 0`` entries are the critic's zero targets.
 
+In an achieved-goal space (``GoalEnv(goal_space="achieved")``, e.g. the Ant's torso
+position) a policy tuple may instead take the goal that a later state achieves,
+``(s_t, g = s_{t+h}, a_t)`` as Alg. 2 writes it: the row stores how many later states of
+its episode are stored (``ahead``), and the goal is read from row ``t + h``.
+
 Arrays are time-major ``[T, N, ...]`` as the collection scan produces them; the
 buffer keeps ``E`` whole collected trajectories, ``[T, E, ...]``, and overwrites
 the oldest first (a ring over ``E``).
@@ -35,11 +40,15 @@ class Relabelled(NamedTuple):
         left: int32 ``[T, N]``, steps observed after ``t`` in the episode (>= 1), or
             :data:`UNCENSORED` if the episode ended by termination.
         seg_start: int32 ``[T, N]``, index of the episode's first step in the collection.
+        ahead: int32 ``[T, N]``, stored states after ``s_t`` in its episode: ``s_{t+h}``
+            for ``1 <= h <= ahead`` is row ``t + h`` (0 on an episode's last step, whose
+            next state is not stored, and on the collection's last step).
     """
 
     reach_in: jax.Array
     left: jax.Array
     seg_start: jax.Array
+    ahead: jax.Array
 
 
 def relabel(next_labels: jax.Array, termination: jax.Array,
@@ -55,21 +64,26 @@ def relabel(next_labels: jax.Array, termination: jax.Array,
     term, trunc = termination > 0, truncation > 0
 
     def back(carry, x):
-        reach_next, left_next = carry
+        reach_next, left_next, ahead_next = carry
         labels, te, tr = x
         cont = ~(te | tr)
         reach = jnp.where(labels, 1, jnp.where(cont[:, None] & (reach_next > 0),
                                                reach_next + 1, 0))
         left = jnp.where(te, UNCENSORED, jnp.where(tr, 1, jnp.minimum(left_next, UNCENSORED) + 1))
-        return (reach, left), (reach, left)
+        ahead = jnp.where(cont, ahead_next + 1, 0)
+        return (reach, left, ahead), (reach, left, ahead)
 
     t_len, n, p = next_labels.shape
-    init = (jnp.zeros((n, p), jnp.int32), jnp.zeros((n,), jnp.int32))
-    _, (reach_in, left) = jax.lax.scan(back, init, (next_labels, term, trunc), reverse=True)
+    # ahead of the collection's last step: -1 + 1 = 0 (its next state is not stored)
+    init = (jnp.zeros((n, p), jnp.int32), jnp.zeros((n,), jnp.int32),
+            jnp.full((n,), -1, jnp.int32))
+    _, (reach_in, left, ahead) = jax.lax.scan(back, init, (next_labels, term, trunc),
+                                              reverse=True)
     first = jnp.concatenate([jnp.ones((1, n), bool), (term | trunc)[:-1]], axis=0)
     steps = jnp.arange(t_len, dtype=jnp.int32)[:, None]
     seg_start = jax.lax.cummax(jnp.where(first, steps, 0), axis=0)
-    return Relabelled(reach_in.astype(jnp.int32), left.astype(jnp.int32), seg_start)
+    return Relabelled(reach_in.astype(jnp.int32), left.astype(jnp.int32), seg_start,
+                      ahead.astype(jnp.int32))
 
 
 def hindsight_targets(reach_in: jax.Array, left: jax.Array, gamma: float,
@@ -103,7 +117,7 @@ class Steps(NamedTuple):
         action: int32 ``[T, N]``.
         labels: bool ``[T, N, P]``, ``L(s_t)`` (False where unknown: the first state
             after a mid-collection auto-reset).
-        reach_in, left, seg_start: from :func:`relabel`.
+        reach_in, left, seg_start, ahead: from :func:`relabel`.
     """
 
     base_obs: jax.Array
@@ -112,6 +126,7 @@ class Steps(NamedTuple):
     reach_in: jax.Array
     left: jax.Array
     seg_start: jax.Array
+    ahead: jax.Array
 
 
 class ReplayBuffer(NamedTuple):
@@ -137,7 +152,8 @@ def buffer_init(capacity: int, horizon: int, base_size: int, num_props: int) -> 
     t, e, p = horizon, capacity, num_props
     zeros = lambda *s, dtype=jnp.int32: jnp.zeros(s, dtype)  # noqa: E731
     data = Steps(zeros(t, e, base_size, dtype=jnp.float32), zeros(t, e),
-                 zeros(t, e, p, dtype=bool), zeros(t, e, p), zeros(t, e), zeros(t, e))
+                 zeros(t, e, p, dtype=bool), zeros(t, e, p), zeros(t, e), zeros(t, e),
+                 zeros(t, e))
     return ReplayBuffer(data, jnp.zeros((), jnp.int32), jnp.zeros((), jnp.int32))
 
 
@@ -162,13 +178,17 @@ def sample_rows(rng: jax.Array, buffer: ReplayBuffer, num: int) -> tuple[jax.Arr
 
 class Indices(NamedTuple):
     """Buffer rows ``(t, slot)`` of one epoch, ``[minibatches, m]`` each: policy tuples
-    ``pi_*`` with their relabelled goal, critic/Q rows ``v_*``, and Eq. 5 samples
-    ``gv_*`` (``s_t`` where ``g_t`` holds, ``s_j`` of the same episode)."""
+    ``pi_*`` with their relabelled goal (a proposition ``pi_goal``, or, where
+    ``pi_achieved``, the goal that the later state at row ``pi_future`` achieves),
+    critic/Q rows ``v_*``, and Eq. 5 samples ``gv_*`` (``s_t`` where ``g_t`` holds,
+    ``s_j`` of the same episode)."""
 
     pi_t: jax.Array
     pi_slot: jax.Array
     pi_goal: jax.Array
     pi_valid: jax.Array
+    pi_achieved: jax.Array
+    pi_future: jax.Array
     v_t: jax.Array
     v_slot: jax.Array
     gv_t: jax.Array
@@ -179,21 +199,40 @@ class Indices(NamedTuple):
 
 
 def sample_indices(rng: jax.Array, buffer: ReplayBuffer, minibatches: int, size: int,
-                   gv_size: int, j0_fraction: float, max_hindsight: int = 0) -> Indices:
+                   gv_size: int, j0_fraction: float, max_hindsight: int = 0,
+                   achieved_fraction: float = 0.0) -> Indices:
     """Policy tuples uniform over rows with a relabelled goal (then over its goals), critic
     rows uniform over the filled slots, Eq. 5 samples as ``sample_goal_value_indices``
     with ``j`` mapped into the step's own episode.
 
-    ``max_hindsight > 0`` keeps only policy tuples with ``h <= max_hindsight``.
+    ``max_hindsight > 0`` keeps only policy tuples with ``h <= max_hindsight``. A share
+    ``achieved_fraction`` of the policy tuples is ``(s_t, g = s_{t+h}, a_t)`` instead (Alg. 2,
+    step 4): ``t`` uniform over the stored rows, ``h`` uniform in ``[1, min(ahead,
+    max_hindsight)]``; a row with no later state stored (``ahead = 0``) keeps its
+    proposition tuple.
     """
-    k_pi, k_v, k_gv = jax.random.split(rng, 3)
+    k_pi, k_v, k_gv, k_st, k_h, k_mix = jax.random.split(rng, 6)
     d = buffer.data
+    num = minibatches * size
     relabelled = (d.reach_in > 0) & ((d.reach_in <= max_hindsight) | (max_hindsight <= 0))
-    pi = sample_goal_value_indices(k_pi, relabelled, minibatches * size)
+    pi = sample_goal_value_indices(k_pi, relabelled, num)
+    pi_t, pi_slot, pi_valid = pi.t, pi.n, pi.valid
+    achieved = jnp.zeros((num,), bool)
+    future = pi_t
+    if achieved_fraction > 0.0:
+        st_t, st_slot = sample_rows(k_st, buffer, num)
+        ahead = d.ahead[st_t, st_slot]
+        cap = ahead if max_hindsight <= 0 else jnp.minimum(ahead, max_hindsight)
+        h = 1 + jax.random.randint(k_h, (num,), 0, jnp.maximum(cap, 1))
+        achieved = jax.random.bernoulli(k_mix, achieved_fraction, (num,)) & (ahead > 0)
+        pi_t, pi_slot = jnp.where(achieved, st_t, pi_t), jnp.where(achieved, st_slot, pi_slot)
+        pi_valid = pi_valid | achieved
+        future = jnp.where(achieved, st_t + h, pi_t)
     v_t, v_slot = sample_rows(k_v, buffer, minibatches * size)
     gv = sample_goal_value_indices(k_gv, d.labels, minibatches * gv_size, j0_fraction)
     # j in [0, t] -> the same fraction of [seg_start, t]
     seg = d.seg_start[gv.t, gv.n]
     j = seg + (gv.j * (gv.t - seg + 1)) // (gv.t + 1)
-    parts = (pi.t, pi.n, pi.g_from, pi.valid, v_t, v_slot, gv.t, gv.n, j, gv.g_from, gv.valid)
+    parts = (pi_t, pi_slot, pi.g_from, pi_valid, achieved, future, v_t, v_slot, gv.t, gv.n, j,
+             gv.g_from, gv.valid)
     return Indices(*(x.reshape(minibatches, -1) for x in parts))

@@ -53,7 +53,7 @@ def build_env(env_cfg: C.EnvConfig, on_reach: str = "terminate", training: bool 
                                                   env_cfg.primitive_temperature)
     return GoalEnv(base, env_cfg.episode_length, goal_dim=env_cfg.goal_dim,
                    goal_seed=env_cfg.goal_seed, on_reach=on_reach,
-                   goal_props=env_cfg.goal_props or None)
+                   goal_props=env_cfg.goal_props or None, goal_space=env_cfg.goal_space)
 
 
 def learner_env(env_cfg: C.EnvConfig, acting: GoalEnv, on_reach: str = "terminate") -> GoalEnv:
