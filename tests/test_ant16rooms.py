@@ -81,6 +81,21 @@ def test_config_and_api(env):
     assert (Ant16Rooms(maze=False).mj_model.geom_type == boxes).sum() == 0
 
 
+def test_achieved_goals_are_torso_places_and_rooms_their_centres(env):
+    from gcrl_ltl.goal_values.goals import GoalEnv
+
+    genv = GoalEnv(env, 10, goal_space="achieved")
+    np.testing.assert_allclose(genv.goal_vectors, A.room_centres() / A.ROOM_PITCH)
+    obs = jax.jit(env.reset)(jax.random.PRNGKey(3)).obs
+    start = genv.goal_vectors[A.PROPOSITIONS.index("room_0_0")]
+    assert np.abs(np.asarray(genv.achieved_goal(obs)) - start).max() <= 0.1 / A.ROOM_PITCH
+    # a state at a room's centre achieves that room's goal, wherever the room is
+    xy = jnp.asarray(A.room_centres()[A.PROPOSITIONS.index("room_2_1")])
+    at = jax.jit(env.reset_to)(jax.random.PRNGKey(0), xy)
+    np.testing.assert_allclose(genv.achieved_goal(at.obs),
+                               genv.goal_vectors[A.PROPOSITIONS.index("room_2_1")], atol=0.012)
+
+
 def test_broad_phase_keeps_every_touching_box(env):
     """MJX checks only the `max_geom_pairs` torso-box pairs whose bounding spheres are
     nearest: exact while no more boxes' bounding spheres reach the torso's anywhere."""
