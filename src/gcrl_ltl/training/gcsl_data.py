@@ -211,7 +211,7 @@ def sample_indices(rng: jax.Array, buffer: ReplayBuffer, minibatches: int, size:
     max_hindsight)]``; a row with no later state stored (``ahead = 0``) keeps its
     proposition tuple.
     """
-    k_pi, k_v, k_gv, k_st, k_h, k_mix = jax.random.split(rng, 6)
+    k_pi, k_v, k_gv = jax.random.split(rng, 3)
     d = buffer.data
     num = minibatches * size
     relabelled = (d.reach_in > 0) & ((d.reach_in <= max_hindsight) | (max_hindsight <= 0))
@@ -219,7 +219,8 @@ def sample_indices(rng: jax.Array, buffer: ReplayBuffer, minibatches: int, size:
     pi_t, pi_slot, pi_valid = pi.t, pi.n, pi.valid
     achieved = jnp.zeros((num,), bool)
     future = pi_t
-    if achieved_fraction > 0.0:
+    if achieved_fraction > 0.0:  # keys of their own: without them, the stream is unchanged
+        k_st, k_h, k_mix = jax.random.split(jax.random.fold_in(rng, 1), 3)
         st_t, st_slot = sample_rows(k_st, buffer, num)
         ahead = d.ahead[st_t, st_slot]
         cap = ahead if max_hindsight <= 0 else jnp.minimum(ahead, max_hindsight)
