@@ -139,6 +139,30 @@ def test_achieved_goal_tuples_take_a_later_state_of_the_same_episode():
         # the others are proposition tuples, as without achieved goals
         reach = np.asarray(rel.reach_in)
         assert (reach[idx.pi_t[~ach], idx.pi_slot[~ach], idx.pi_goal[~ach]] > 0).all()
+        assert (idx.v_future == idx.v_t).all()  # no achieved-goal values asked for
+
+
+def test_achieved_goal_value_rows_take_any_later_state_of_the_same_episode():
+    next_labels, term, trunc = _hand_made_collection()
+    rel = relabel(jnp.asarray(next_labels), jnp.asarray(term), jnp.asarray(trunc))
+    steps = Steps(jnp.zeros((6, 2, 1)), jnp.zeros((6, 2), jnp.int32),
+                  jnp.asarray(next_labels), rel.reach_in, rel.left, rel.seg_start, rel.ahead)
+    buf = buffer_insert(buffer_init(4, 6, 1, 3), steps)
+    sample = jax.jit(sample_indices, static_argnums=(2, 3, 4, 5, 6, 7, 8))
+    plain = sample(jax.random.key(1), buf, 4, 256, 32, 0.5, 2, 0.0, False)
+    idx = jax.tree.map(lambda x: np.asarray(x).reshape(-1),
+                       sample(jax.random.key(1), buf, 4, 256, 32, 0.5, 2, 0.0, True))
+    for name, value in plain._asdict().items():  # the other draws do not change
+        if name != "v_future":
+            np.testing.assert_array_equal(np.asarray(value).reshape(-1), getattr(idx, name))
+    ahead, seg = np.asarray(rel.ahead), np.asarray(rel.seg_start)
+    t, n, f = idx.v_t, idx.v_slot, idx.v_future
+    none_later = ahead[t, n] == 0
+    assert none_later.any() and (f[none_later] == t[none_later]).all()
+    h = (f - t)[~none_later]
+    assert (h >= 1).all() and (h <= ahead[t, n][~none_later]).all()
+    assert h.max() == 5  # max_hindsight bounds the policy tuples only
+    assert (seg[f, n] == seg[t, n]).all()
 
 
 def test_floyd_warshall_matches_scipy_and_its_hops_follow_shortest_paths():
@@ -246,6 +270,19 @@ def test_gcsl_loss_by_hand():
                                rtol=1e-4)
     np.testing.assert_allclose(total, nll + v_loss + q_loss, rtol=1e-4)
     assert nll > 0.1
+    # achieved-goal rows: the same networks on (s_t, achieved goal), weighted
+    ach_obs = np.concatenate([base, rng.uniform(size=(4, n_goals))], -1).astype(np.float32)
+    ach_target = np.array([0.9, 0.5, 0.3, 1.0], np.float32)
+    ach_mask = np.array([True, False, True, True])
+    batch = batch._replace(ach_obs=jnp.asarray(ach_obs), ach_target=jnp.asarray(ach_target),
+                           ach_mask=jnp.asarray(ach_mask))
+    _, info = jax.jit(gcsl_loss, static_argnums=(2, 4, 5))(params, batch, nets, gv, "relu", 0.5)
+    v_ach = np.asarray(nn.apply(params["value"], jnp.asarray(ach_obs)))[:, 0]
+    q_ach = np.asarray(nn.apply(params["q"], jnp.asarray(ach_obs)))[np.arange(4), action]
+    np.testing.assert_allclose(
+        [info.value, info.q],
+        [v_loss + 0.25 * np.mean(np.square(v_ach - ach_target)[ach_mask]),
+         q_loss + 0.25 * np.mean(np.square(q_ach - ach_target)[ach_mask])], rtol=1e-4)
 
 
 # ----------------------------------------------------------------------------- learning
@@ -397,8 +434,9 @@ def test_goal_env_in_an_achieved_goal_space():
         GoalEnv(_GridWalk(), 30, goal_space="states")
     with pytest.raises(ValueError, match="needs GoalEnv"):
         GoalEnv(_GridWalk(), 30).achieved_goal(obs)
-    with pytest.raises(ValueError, match="achieved_goals > 0"):
-        make_gcsl_trainer(GoalEnv(_GridWalk(), 30), GCSLConfig(horizon=30, achieved_goals=1.0))
+    for name in ("achieved_goals", "achieved_values"):
+        with pytest.raises(ValueError, match=f"{name} > 0"):
+            make_gcsl_trainer(GoalEnv(_GridWalk(), 30), GCSLConfig(horizon=30, **{name: 1.0}))
 
 
 def test_gcsl_with_achieved_goals_learns_from_every_state():
@@ -424,3 +462,34 @@ def test_gcsl_with_achieved_goals_learns_from_every_state():
     assert rates[1.0][0] < 0.5  # the first collection is a random walk
     assert rates[1.0][1] > 0.9, rates
     assert rates[1.0][1] > rates[0.0][1] + 0.1, rates
+
+
+def test_achieved_goal_values_rank_places_by_how_far_they_are():
+    # The critic on achieved goals values any place of the grid, the corner propositions'
+    # alone only the corners: from cells inside the grid, V(s, g) of places inside it (away
+    # from the corners it was regressed on) must fall with the number of moves between them.
+    from scipy.stats import spearmanr
+
+    from gcrl_ltl.goal_values.goals import GoalEnv
+
+    env = GoalEnv(_GridWalk(), 40, on_reach="resample", goal_space="achieved")
+    rng = np.random.default_rng(0)
+    cell, place = rng.integers(3, 12, (1000, 2)), rng.integers(3, 12, (1000, 2))
+    moves = np.abs(cell - place).sum(-1)
+    obs = env.vector_observation(jnp.asarray(cell / 14.0, jnp.float32),
+                                 jnp.asarray(place / 14.0, jnp.float32))
+    corr = {}
+    for weight in (0.0, 1.0):
+        cfg = GCSLConfig(num_envs=32, horizon=40, total_steps=32 * 40 * 20,
+                         buffer_size=32 * 40 * 10, epochs=2, minibatch_size=128, lr=2e-3,
+                         gamma=0.9, max_hindsight=12, achieved_goals=1.0,
+                         achieved_values=weight, use_graph=False, policy_hidden=HIDDEN,
+                         value_hidden=HIDDEN, q_hidden=HIDDEN, goal_value_hidden=HIDDEN)
+        trainer = make_gcsl_trainer(env, cfg)
+        ts = trainer.init(jax.random.key(0))
+        for _ in range(cfg.num_updates):
+            ts, _ = trainer.update(ts)
+        v = np.asarray(nn.apply(ts.params["value"], obs))[:, 0]
+        corr[weight] = spearmanr(v, -moves).statistic
+    assert corr[1.0] > 0.85, corr  # measured: 0.91 against 0.76 without
+    assert corr[1.0] > corr[0.0] + 0.1, corr

@@ -191,6 +191,7 @@ def _rules() -> dict[str, V.Rule]:
         "gcsl.j0_fraction": unit, "gcsl.censor_horizon": V.at_least(0),
         "gcsl.seed": V.at_least(0), "gcsl.activation": V.one_of(*ACTIVATIONS),
         "gcsl.max_hindsight": V.at_least(0), "gcsl.achieved_goals": unit,
+        "gcsl.achieved_values": V.at_least(0),
         **{f"gcsl.{k}": V.widths() for k in ("policy_hidden", "value_hidden", "q_hidden",
                                               "goal_value_hidden")},
     })
@@ -212,9 +213,10 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     import envs_mjx
 
     V.check_dataclass(cfg, _rules())
-    if cfg.gcsl.achieved_goals > 0 and cfg.env.goal_space != "achieved":
-        raise V.ConfigError(f"gcsl.achieved_goals = {cfg.gcsl.achieved_goals}: needs "
-                            "env.goal_space=achieved (goals that later states achieve)")
+    for name in ("achieved_goals", "achieved_values"):
+        if getattr(cfg.gcsl, name) > 0 and cfg.env.goal_space != "achieved":
+            raise V.ConfigError(f"gcsl.{name} = {getattr(cfg.gcsl, name)}: needs "
+                                "env.goal_space=achieved (goals that later states achieve)")
     if cfg.env.goal_space == "achieved" and cfg.env.goal_dim is not None:
         raise V.ConfigError(f"env.goal_dim = {cfg.env.goal_dim}: the achieved-goal space has "
                             "the env's own size; leave env.goal_dim unset (none)")

@@ -52,6 +52,7 @@ from gcrl_ltl.rl import adam
 from gcrl_ltl.rl.networks import (
     ActorCritic,
     act,
+    critic,
     init_params,
     make_networks,
     policy_dist,
@@ -112,7 +113,17 @@ class GCSLConfig:
     proposition that holds later; needs an achieved-goal space (``env.goal_space =
     "achieved"``, e.g. the Ant's torso position). Every state is a goal, so every step
     teaches the policy, where the propositions (16 room centres) are rarely reached by an
-    early, nearly random behaviour. Critic, Q and 𝒱 stay on the propositions."""
+    early, nearly random behaviour. Critic, Q and 𝒱 stay on the propositions unless
+    ``achieved_values`` is set."""
+    achieved_values: float = 0.0
+    """Weight of a second critic and Q regression on achieved goals (0: off; needs an
+    achieved-goal space): each critic row ``s_t`` also takes the goal of a later state
+    ``s_{t+h}`` of its episode, ``h`` uniform over every stored later state, with the
+    hindsight return ``gamma^(h - 1)``. The propositions' goal vectors are places of the
+    same space (the Ant's room centres), so ``V(s, g)`` of a room is learned from every
+    walk that passes near its centre, not only from the rare episodes whose labels hit the
+    room: the values that 𝒱 regresses (Eq. 5) and the planner weighs (Eq. 6) then say how
+    far each room is."""
     max_hindsight: int = 0
     """Policy tuples ``(s_t, g, a_t, h)`` only for ``h <= max_hindsight`` (0: every ``h``, as
     Alg. 2): the action of a step far from the goal it is relabelled with says little about
@@ -214,7 +225,9 @@ class GCSLTrainer(NamedTuple):
 
 class Batch(NamedTuple):
     """One minibatch: policy samples ``pi_*`` ``[M, ...]`` (``pi_obs`` conditioned on the
-    relabelled goal), critic/Q samples ``v_*`` (``v_target``/``v_mask`` ``[M, P]``)."""
+    relabelled goal), critic/Q samples ``v_*`` (``v_target``/``v_mask`` ``[M, P]``), and the
+    same rows conditioned on a later state's achieved goal, ``ach_obs`` ``[M, O]`` with
+    ``ach_target``/``ach_mask`` ``[M]`` (None without ``achieved_values``)."""
 
     pi_obs: jax.Array
     pi_action: jax.Array
@@ -223,6 +236,9 @@ class Batch(NamedTuple):
     v_action: jax.Array
     v_target: jax.Array
     v_mask: jax.Array
+    ach_obs: jax.Array | None = None
+    ach_target: jax.Array | None = None
+    ach_mask: jax.Array | None = None
 
 
 def _masked_mse(pred: jax.Array, target: jax.Array, mask: jax.Array) -> jax.Array:
@@ -231,8 +247,10 @@ def _masked_mse(pred: jax.Array, target: jax.Array, mask: jax.Array) -> jax.Arra
 
 
 def gcsl_loss(params: dict[str, Any], batch: Batch, nets: ActorCritic, goal_vectors: jax.Array,
-              activation: str = "relu") -> tuple[jax.Array, GCSLLoss]:
-    """``-mean log π(a_t|s_t, g) + 0.5 mse(V) + 0.5 mse(Q)`` on one :class:`Batch`.
+              activation: str = "relu", achieved_values: float = 0.0,
+              ) -> tuple[jax.Array, GCSLLoss]:
+    """``-mean log π(a_t|s_t, g) + 0.5 mse(V) + 0.5 mse(Q)`` on one :class:`Batch`, plus
+    ``achieved_values`` times the same two mse on the achieved-goal rows.
 
     The three networks are separate, so the sum trains each on its own term.
     """
@@ -245,6 +263,12 @@ def gcsl_loss(params: dict[str, Any], batch: Batch, nets: ActorCritic, goal_vect
     q_taken = jnp.take_along_axis(q, batch.v_action[:, None, None], axis=-1)[..., 0]
     v_loss = _masked_mse(v, batch.v_target, batch.v_mask)
     q_loss = _masked_mse(q_taken, batch.v_target, batch.v_mask)
+    if achieved_values > 0.0:
+        v_ach = critic(nets, params, batch.ach_obs)  # [M]
+        q_ach = jnp.take_along_axis(nets.q.apply(params["q"], batch.ach_obs),
+                                    batch.v_action[:, None], axis=-1)[:, 0]
+        v_loss = v_loss + achieved_values * _masked_mse(v_ach, batch.ach_target, batch.ach_mask)
+        q_loss = q_loss + achieved_values * _masked_mse(q_ach, batch.ach_target, batch.ach_mask)
     entropy = jnp.sum(nets.dist.entropy(dp) * valid) / jnp.maximum(jnp.sum(valid), 1.0)
     z = jnp.zeros(())
     return nll + v_loss + q_loss, GCSLLoss(nll, v_loss, q_loss, z, entropy, z)
@@ -373,10 +397,12 @@ def make_gcsl_trainer(env: Any, cfg: GCSLConfig) -> GCSLTrainer:
     """
     if cfg.horizon > getattr(env, "episode_length", cfg.horizon):
         raise ValueError("GCSLConfig.horizon must not exceed the env's episode_length")
-    if cfg.achieved_goals > 0.0 and getattr(env, "goal_space", "random") != "achieved":
-        raise ValueError("GCSLConfig.achieved_goals > 0 relabels with the goals later states "
-                         "achieve: it needs an achieved-goal space (env.goal_space="
-                         "'achieved'), not random goal vectors")
+    achieved_space = getattr(env, "goal_space", "random") == "achieved"
+    for name in ("achieved_goals", "achieved_values"):
+        if getattr(cfg, name) > 0.0 and not achieved_space:
+            raise ValueError(f"GCSLConfig.{name} > 0 relabels with the goals later states "
+                             "achieve: it needs an achieved-goal space (env.goal_space="
+                             "'achieved'), not random goal vectors")
     nets = make_networks(env.observation_size, env.action_size, True, PPOConfig(
         policy_hidden=cfg.policy_hidden, value_hidden=cfg.value_hidden, q_hidden=cfg.q_hidden,
         activation=cfg.activation))
@@ -404,16 +430,26 @@ def make_gcsl_trainer(env: Any, cfg: GCSLConfig) -> GCSLTrainer:
             vec = jnp.where(i.pi_achieved[..., None], later, vec)
         return env.vector_observation(base, vec)
 
+    def achieved_rows(i: Indices, d: Steps) -> tuple[jax.Array | None, ...]:
+        """The critic rows conditioned on the goal of row ``v_future``: ``(obs [M, O],
+        target gamma^(h - 1) [M], mask [M])`` (None without ``achieved_values``)."""
+        if cfg.achieved_values <= 0.0:
+            return None, None, None
+        base = d.base_obs[i.v_t, i.v_slot]
+        later = env.achieved_goal(d.base_obs[i.v_future, i.v_slot])
+        h = (i.v_future - i.v_t).astype(jnp.float32)
+        return env.vector_observation(base, later), cfg.gamma ** (h - 1.0), i.v_future > i.v_t
+
     def sgd_step(carry, i: Indices, d: Steps):
         params, opt, gv_opt = carry
         target, mask = hindsight_targets(d.reach_in[i.v_t, i.v_slot], d.left[i.v_t, i.v_slot],
                                          cfg.gamma, cfg.censor_horizon)
         batch = Batch(policy_observation(i, d),
                       d.action[i.pi_t, i.pi_slot], i.pi_valid, d.base_obs[i.v_t, i.v_slot],
-                      d.action[i.v_t, i.v_slot], target, mask)
+                      d.action[i.v_t, i.v_slot], target, mask, *achieved_rows(i, d))
         agent = {k: params[k] for k in ("policy", "value", "q")}
         grads, info = jax.grad(gcsl_loss, has_aux=True)(agent, batch, nets, goal_vectors,
-                                                        act_name)
+                                                        act_name, cfg.achieved_values)
         grads, norm = _clip_all(grads, cfg.max_grad_norm)
         agent, opt = adam.adam_update(grads, opt, agent, cfg.lr)
         # Eq. 5: 𝒱(s_j, g_t, g_k) -> V(s_t, g_k) of the critic before this step
@@ -440,7 +476,8 @@ def make_gcsl_trainer(env: Any, cfg: GCSLConfig) -> GCSLTrainer:
         def epoch(carry, key):
             idx = sample_indices(key, buf, cfg.minibatches, cfg.minibatch_size,
                                  cfg.goal_value_minibatch_size, cfg.j0_fraction,
-                                 cfg.max_hindsight, cfg.achieved_goals)
+                                 cfg.max_hindsight, cfg.achieved_goals,
+                                 cfg.achieved_values > 0.0)
             return jax.lax.scan(lambda c, i: sgd_step(c, i, buf.data), carry, idx)
 
         (params, opt, gv_opt), infos = jax.lax.scan(

@@ -180,8 +180,9 @@ class Indices(NamedTuple):
     """Buffer rows ``(t, slot)`` of one epoch, ``[minibatches, m]`` each: policy tuples
     ``pi_*`` with their relabelled goal (a proposition ``pi_goal``, or, where
     ``pi_achieved``, the goal that the later state at row ``pi_future`` achieves),
-    critic/Q rows ``v_*``, and Eq. 5 samples ``gv_*`` (``s_t`` where ``g_t`` holds,
-    ``s_j`` of the same episode)."""
+    critic/Q rows ``v_*`` (with ``v_future``, a later row of the same episode, for the
+    achieved-goal values; ``v_t`` itself where none is drawn), and Eq. 5 samples ``gv_*``
+    (``s_t`` where ``g_t`` holds, ``s_j`` of the same episode)."""
 
     pi_t: jax.Array
     pi_slot: jax.Array
@@ -191,6 +192,7 @@ class Indices(NamedTuple):
     pi_future: jax.Array
     v_t: jax.Array
     v_slot: jax.Array
+    v_future: jax.Array
     gv_t: jax.Array
     gv_slot: jax.Array
     gv_j: jax.Array
@@ -200,7 +202,7 @@ class Indices(NamedTuple):
 
 def sample_indices(rng: jax.Array, buffer: ReplayBuffer, minibatches: int, size: int,
                    gv_size: int, j0_fraction: float, max_hindsight: int = 0,
-                   achieved_fraction: float = 0.0) -> Indices:
+                   achieved_fraction: float = 0.0, achieved_values: bool = False) -> Indices:
     """Policy tuples uniform over rows with a relabelled goal (then over its goals), critic
     rows uniform over the filled slots, Eq. 5 samples as ``sample_goal_value_indices``
     with ``j`` mapped into the step's own episode.
@@ -209,7 +211,9 @@ def sample_indices(rng: jax.Array, buffer: ReplayBuffer, minibatches: int, size:
     ``achieved_fraction`` of the policy tuples is ``(s_t, g = s_{t+h}, a_t)`` instead (Alg. 2,
     step 4): ``t`` uniform over the stored rows, ``h`` uniform in ``[1, min(ahead,
     max_hindsight)]``; a row with no later state stored (``ahead = 0``) keeps its
-    proposition tuple.
+    proposition tuple. ``achieved_values`` draws, for every critic row, a later row of its
+    episode (``v_future = v_t + h``, ``h`` uniform in ``[1, ahead]``; ``v_t`` where
+    ``ahead = 0``).
     """
     k_pi, k_v, k_gv = jax.random.split(rng, 3)
     d = buffer.data
@@ -230,10 +234,17 @@ def sample_indices(rng: jax.Array, buffer: ReplayBuffer, minibatches: int, size:
         pi_valid = pi_valid | achieved
         future = jnp.where(achieved, st_t + h, pi_t)
     v_t, v_slot = sample_rows(k_v, buffer, minibatches * size)
+    v_future = v_t
+    if achieved_values:  # keys of their own, as above
+        v_ahead = d.ahead[v_t, v_slot]
+        v_h = 1 + jax.random.randint(jax.random.fold_in(rng, 2), (num,), 0,
+                                     jnp.maximum(v_ahead, 1))
+        v_future = jnp.where(v_ahead > 0, v_t + v_h, v_t)
     gv = sample_goal_value_indices(k_gv, d.labels, minibatches * gv_size, j0_fraction)
     # j in [0, t] -> the same fraction of [seg_start, t]
     seg = d.seg_start[gv.t, gv.n]
     j = seg + (gv.j * (gv.t - seg + 1)) // (gv.t + 1)
-    parts = (pi_t, pi_slot, pi.g_from, pi_valid, achieved, future, v_t, v_slot, gv.t, gv.n, j,
+    parts = (pi_t, pi_slot, pi.g_from, pi_valid, achieved, future, v_t, v_slot, v_future, gv.t,
+             gv.n, j,
              gv.g_from, gv.valid)
     return Indices(*(x.reshape(minibatches, -1) for x in parts))
