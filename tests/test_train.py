@@ -128,6 +128,8 @@ def test_resume_may_extend_the_run_but_names_fields_that_change_the_result(tmp_p
     ("env.train_config.nope=1", "env.train_config.nope: letters has no such setting"),
     ("env.name=zones", "chosen by the ENV argument"),
     ("gcsl.achieved_goals=0.5", "needs env.goal_space=achieved"),
+    ("gcsl.achieved_values=1", "gcsl.achieved_values = 1.0: needs env.goal_space=achieved"),
+    ("gcsl.achieved_values=-1", "gcsl.achieved_values = -1.0: must be >= 0"),
     ("env.goal_space=achieved", "letters has no achieved-goal space"),
     ("env.goal_space=states", "env.goal_space = 'states': must be one of"),
     ("next_labels.per_proposition=true", "letters declares no proposition_sensors"),
