@@ -165,6 +165,26 @@ def test_achieved_goal_value_rows_take_any_later_state_of_the_same_episode():
     assert (seg[f, n] == seg[t, n]).all()
 
 
+def test_critic_rows_may_regress_a_few_distinct_goals_each():
+    next_labels, term, trunc = _hand_made_collection()
+    rel = relabel(jnp.asarray(next_labels), jnp.asarray(term), jnp.asarray(trunc))
+    steps = Steps(jnp.zeros((6, 2, 1)), jnp.zeros((6, 2), jnp.int32),
+                  jnp.asarray(next_labels), rel.reach_in, rel.left, rel.seg_start, rel.ahead)
+    buf = buffer_insert(buffer_init(4, 6, 1, 3), steps)
+    sample = jax.jit(sample_indices, static_argnums=(2, 3, 4, 5, 6, 7, 8, 9))
+    plain = sample(jax.random.key(1), buf, 4, 256, 32, 0.5, 0, 0.0, False, 0)
+    idx = sample(jax.random.key(1), buf, 4, 256, 32, 0.5, 0, 0.0, False, 2)
+    assert plain.v_goals is None
+    for name, value in plain._asdict().items():  # the other draws do not change
+        if name != "v_goals":
+            np.testing.assert_array_equal(value, getattr(idx, name))
+    goals = np.asarray(idx.v_goals)
+    assert goals.shape == (4, 256, 2)
+    assert (goals[..., 0] != goals[..., 1]).all() and goals.min() == 0 and goals.max() == 2
+    pairs = np.bincount(np.sort(goals, -1).reshape(-1, 2) @ [3, 1], minlength=9)
+    assert (pairs[[1, 2, 5]] > 250).all()  # each of the 3 pairs about a third of 1024
+
+
 def test_floyd_warshall_matches_scipy_and_its_hops_follow_shortest_paths():
     rng = np.random.default_rng(0)
     cost = rng.uniform(0.1, 3.0, (7, 7))
@@ -283,6 +303,17 @@ def test_gcsl_loss_by_hand():
         [info.value, info.q],
         [v_loss + 0.25 * np.mean(np.square(v_ach - ach_target)[ach_mask]),
          q_loss + 0.25 * np.mean(np.square(q_ach - ach_target)[ach_mask])], rtol=1e-4)
+    # each critic row with goals of its own: row r regresses goals v_goals[r]
+    v_goals = np.array([[1], [0], [1], [1]])
+    sub = Batch(batch.pi_obs, batch.pi_action, batch.pi_valid, batch.v_base, batch.v_action,
+                jnp.asarray(np.take_along_axis(target, v_goals, 1)),
+                jnp.asarray(np.take_along_axis(mask, v_goals, 1)), jnp.asarray(v_goals))
+    _, info = jax.jit(gcsl_loss, static_argnums=2)(params, sub, nets, gv)
+    pick = lambda x: np.take_along_axis(x, v_goals, 1)  # noqa: E731
+    m = pick(mask)
+    np.testing.assert_allclose(
+        [info.value, info.q], [0.5 * np.mean(np.square(pick(v) - pick(target))[m]),
+                               0.5 * np.mean(np.square(pick(q) - pick(target))[m])], rtol=1e-4)
 
 
 # ----------------------------------------------------------------------------- learning

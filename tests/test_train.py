@@ -130,6 +130,8 @@ def test_resume_may_extend_the_run_but_names_fields_that_change_the_result(tmp_p
     ("gcsl.achieved_goals=0.5", "needs env.goal_space=achieved"),
     ("gcsl.achieved_values=1", "gcsl.achieved_values = 1.0: needs env.goal_space=achieved"),
     ("gcsl.achieved_values=-1", "gcsl.achieved_values = -1.0: must be >= 0"),
+    ("algorithm=gcsl gcsl.horizon=75 gcsl.value_goals=99",
+     r"value_goals = 99: must be in \[0, 12\]"),
     ("env.goal_space=achieved", "letters has no achieved-goal space"),
     ("env.goal_space=states", "env.goal_space = 'states': must be one of"),
     ("next_labels.per_proposition=true", "letters declares no proposition_sensors"),
@@ -138,7 +140,7 @@ def test_bad_settings_are_refused_before_training(tmp_path, override, message):
     from gcrl_ltl.training.validation import ConfigError
 
     with pytest.raises(ConfigError, match=message):
-        train_goal_conditioned("letters", overrides=[override], out_dir=tmp_path,
+        train_goal_conditioned("letters", overrides=override.split(), out_dir=tmp_path,
                                progress=False)
 
 

@@ -191,7 +191,7 @@ def _rules() -> dict[str, V.Rule]:
         "gcsl.j0_fraction": unit, "gcsl.censor_horizon": V.at_least(0),
         "gcsl.seed": V.at_least(0), "gcsl.activation": V.one_of(*ACTIVATIONS),
         "gcsl.max_hindsight": V.at_least(0), "gcsl.achieved_goals": unit,
-        "gcsl.achieved_values": V.at_least(0),
+        "gcsl.achieved_values": V.at_least(0), "gcsl.value_goals": V.at_least(0),
         **{f"gcsl.{k}": V.widths() for k in ("policy_hidden", "value_hidden", "q_hidden",
                                               "goal_value_hidden")},
     })

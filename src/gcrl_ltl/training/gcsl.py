@@ -128,6 +128,11 @@ class GCSLConfig:
     """Policy tuples ``(s_t, g, a_t, h)`` only for ``h <= max_hindsight`` (0: every ``h``, as
     Alg. 2): the action of a step far from the goal it is relabelled with says little about
     reaching it, and while the behaviour is nearly random those tuples dominate."""
+    value_goals: int = 0
+    """Goals each critic/Q row is regressed on, drawn uniformly per row (0: every goal).
+    The critic and Q over all ``P`` goals are most of an update's compute (Ant, 16 rooms,
+    CPU: 354 ms of a 512-row gradient step against 70 ms with 4 goals); fewer goals per
+    row is a cheaper, noisier estimate of the same regression."""
     censor_horizon: int = 0
     """Zero targets (goal never reached later) are used only for steps with at least this
     many observed steps after them, or whose episode terminated (0: all)."""
@@ -225,7 +230,8 @@ class GCSLTrainer(NamedTuple):
 
 class Batch(NamedTuple):
     """One minibatch: policy samples ``pi_*`` ``[M, ...]`` (``pi_obs`` conditioned on the
-    relabelled goal), critic/Q samples ``v_*`` (``v_target``/``v_mask`` ``[M, P]``), and the
+    relabelled goal), critic/Q samples ``v_*`` (``v_target``/``v_mask`` ``[M, P]``, or
+    ``[M, k]`` for the goals ``v_goals`` ``[M, k]`` of each row), and the
     same rows conditioned on a later state's achieved goal, ``ach_obs`` ``[M, O]`` with
     ``ach_target``/``ach_mask`` ``[M]`` (None without ``achieved_values``)."""
 
@@ -236,6 +242,7 @@ class Batch(NamedTuple):
     v_action: jax.Array
     v_target: jax.Array
     v_mask: jax.Array
+    v_goals: jax.Array | None = None
     ach_obs: jax.Array | None = None
     ach_target: jax.Array | None = None
     ach_mask: jax.Array | None = None
@@ -258,6 +265,8 @@ def gcsl_loss(params: dict[str, Any], batch: Batch, nets: ActorCritic, goal_vect
     logp = nets.dist.log_prob(dp, batch.pi_action)
     valid = batch.pi_valid.astype(jnp.float32)
     nll = -jnp.sum(logp * valid) / jnp.maximum(jnp.sum(valid), 1.0)
+    if batch.v_goals is not None:
+        goal_vectors = goal_vectors[batch.v_goals]  # [M, k, G]: each row its own goals
     v = value_all_goals(params["value"], batch.v_base, goal_vectors, activation)  # [M, P]
     q = q_all_goals(params["q"], batch.v_base, goal_vectors, activation)  # [M, P, A]
     q_taken = jnp.take_along_axis(q, batch.v_action[:, None, None], axis=-1)[..., 0]
@@ -397,6 +406,9 @@ def make_gcsl_trainer(env: Any, cfg: GCSLConfig) -> GCSLTrainer:
     """
     if cfg.horizon > getattr(env, "episode_length", cfg.horizon):
         raise ValueError("GCSLConfig.horizon must not exceed the env's episode_length")
+    if not 0 <= cfg.value_goals <= len(env.goal_vectors):
+        raise ValueError(f"GCSLConfig.value_goals = {cfg.value_goals}: must be in [0, "
+                         f"{len(env.goal_vectors)}] (the env's goals)")
     achieved_space = getattr(env, "goal_space", "random") == "achieved"
     for name in ("achieved_goals", "achieved_values"):
         if getattr(cfg, name) > 0.0 and not achieved_space:
@@ -442,11 +454,14 @@ def make_gcsl_trainer(env: Any, cfg: GCSLConfig) -> GCSLTrainer:
 
     def sgd_step(carry, i: Indices, d: Steps):
         params, opt, gv_opt = carry
-        target, mask = hindsight_targets(d.reach_in[i.v_t, i.v_slot], d.left[i.v_t, i.v_slot],
-                                         cfg.gamma, cfg.censor_horizon)
+        reach = d.reach_in[i.v_t, i.v_slot]
+        if i.v_goals is not None:
+            reach = jnp.take_along_axis(reach, i.v_goals, axis=-1)
+        target, mask = hindsight_targets(reach, d.left[i.v_t, i.v_slot], cfg.gamma,
+                                         cfg.censor_horizon)
         batch = Batch(policy_observation(i, d),
                       d.action[i.pi_t, i.pi_slot], i.pi_valid, d.base_obs[i.v_t, i.v_slot],
-                      d.action[i.v_t, i.v_slot], target, mask, *achieved_rows(i, d))
+                      d.action[i.v_t, i.v_slot], target, mask, i.v_goals, *achieved_rows(i, d))
         agent = {k: params[k] for k in ("policy", "value", "q")}
         grads, info = jax.grad(gcsl_loss, has_aux=True)(agent, batch, nets, goal_vectors,
                                                         act_name, cfg.achieved_values)
@@ -477,7 +492,7 @@ def make_gcsl_trainer(env: Any, cfg: GCSLConfig) -> GCSLTrainer:
             idx = sample_indices(key, buf, cfg.minibatches, cfg.minibatch_size,
                                  cfg.goal_value_minibatch_size, cfg.j0_fraction,
                                  cfg.max_hindsight, cfg.achieved_goals,
-                                 cfg.achieved_values > 0.0)
+                                 cfg.achieved_values > 0.0, cfg.value_goals)
             return jax.lax.scan(lambda c, i: sgd_step(c, i, buf.data), carry, idx)
 
         (params, opt, gv_opt), infos = jax.lax.scan(

@@ -181,7 +181,8 @@ class Indices(NamedTuple):
     ``pi_*`` with their relabelled goal (a proposition ``pi_goal``, or, where
     ``pi_achieved``, the goal that the later state at row ``pi_future`` achieves),
     critic/Q rows ``v_*`` (with ``v_future``, a later row of the same episode, for the
-    achieved-goal values; ``v_t`` itself where none is drawn), and Eq. 5 samples ``gv_*``
+    achieved-goal values; ``v_t`` itself where none is drawn; ``v_goals``, the goals each
+    row regresses, ``[minibatches, m, k]``, or None for all), and Eq. 5 samples ``gv_*``
     (``s_t`` where ``g_t`` holds, ``s_j`` of the same episode)."""
 
     pi_t: jax.Array
@@ -198,11 +199,13 @@ class Indices(NamedTuple):
     gv_j: jax.Array
     gv_from: jax.Array
     gv_valid: jax.Array
+    v_goals: jax.Array | None = None
 
 
 def sample_indices(rng: jax.Array, buffer: ReplayBuffer, minibatches: int, size: int,
                    gv_size: int, j0_fraction: float, max_hindsight: int = 0,
-                   achieved_fraction: float = 0.0, achieved_values: bool = False) -> Indices:
+                   achieved_fraction: float = 0.0, achieved_values: bool = False,
+                   value_goals: int = 0) -> Indices:
     """Policy tuples uniform over rows with a relabelled goal (then over its goals), critic
     rows uniform over the filled slots, Eq. 5 samples as ``sample_goal_value_indices``
     with ``j`` mapped into the step's own episode.
@@ -213,7 +216,8 @@ def sample_indices(rng: jax.Array, buffer: ReplayBuffer, minibatches: int, size:
     max_hindsight)]``; a row with no later state stored (``ahead = 0``) keeps its
     proposition tuple. ``achieved_values`` draws, for every critic row, a later row of its
     episode (``v_future = v_t + h``, ``h`` uniform in ``[1, ahead]``; ``v_t`` where
-    ``ahead = 0``).
+    ``ahead = 0``). ``value_goals = k > 0`` draws, for every critic row, ``k`` distinct goals
+    uniformly (the others are not regressed on that row).
     """
     k_pi, k_v, k_gv = jax.random.split(rng, 3)
     d = buffer.data
@@ -245,6 +249,10 @@ def sample_indices(rng: jax.Array, buffer: ReplayBuffer, minibatches: int, size:
     seg = d.seg_start[gv.t, gv.n]
     j = seg + (gv.j * (gv.t - seg + 1)) // (gv.t + 1)
     parts = (pi_t, pi_slot, pi.g_from, pi_valid, achieved, future, v_t, v_slot, v_future, gv.t,
-             gv.n, j,
-             gv.g_from, gv.valid)
-    return Indices(*(x.reshape(minibatches, -1) for x in parts))
+             gv.n, j, gv.g_from, gv.valid)
+    v_goals = None
+    if value_goals > 0:  # keys of their own, as above
+        noise = jax.random.uniform(jax.random.fold_in(rng, 3), (num, d.reach_in.shape[-1]))
+        v_goals = jnp.argsort(noise, axis=-1)[:, :value_goals].astype(jnp.int32)
+        v_goals = v_goals.reshape(minibatches, size, value_goals)
+    return Indices(*(x.reshape(minibatches, -1) for x in parts), v_goals)

@@ -270,7 +270,10 @@ def run_gcsl(env: Any, cfg: C.TrainConfig, state_path: Path | None = None,
     """
     from gcrl_ltl.training.gcsl import make_gcsl_trainer
 
-    trainer = make_gcsl_trainer(env, cfg.gcsl)
+    try:  # settings that only the built env can check (its goals), as one line
+        trainer = make_gcsl_trainer(env, cfg.gcsl)
+    except ValueError as e:
+        raise V.ConfigError(str(e)) from e
     # the update donates its state (the replay buffer is large): no copy is kept, so a
     # diverging run keeps the last periodic save
     ts, log = run_updates(trainer, cfg.gcsl.num_updates, cfg.gcsl.steps_per_update, cfg,
