@@ -131,8 +131,9 @@ class GCSLConfig:
     value_goals: int = 0
     """Goals each critic/Q row is regressed on, drawn uniformly per row (0: every goal).
     The critic and Q over all ``P`` goals are most of an update's compute (Ant, 16 rooms,
-    CPU: 354 ms of a 512-row gradient step against 70 ms with 4 goals); fewer goals per
-    row is a cheaper, noisier estimate of the same regression."""
+    CPU: a 512-row gradient step with 4 goals takes 0.2 of the time with all,
+    ``scripts/bench_gcsl.py``); fewer goals per row is a cheaper, noisier estimate of the
+    same regression."""
     censor_horizon: int = 0
     """Zero targets (goal never reached later) are used only for steps with at least this
     many observed steps after them, or whose episode terminated (0: all)."""
