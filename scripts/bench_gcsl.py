@@ -47,7 +47,7 @@ def random_batch(rng: np.random.Generator, m: int, base: int, obs: int, goals: i
                  jnp.ones((m, width), bool), v_goals)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--env", default="ant16rooms")
     ap.add_argument("--preset", default="ant16rooms_cpu")
@@ -58,7 +58,9 @@ def main() -> None:
                     help="gcsl.value_goals settings to time (0: every goal)")
     ap.add_argument("--steps", type=int, default=10, help="gradient steps per round")
     ap.add_argument("--rounds", type=int, default=3)
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
+    if args.steps < 1 or args.rounds < 1 or min(args.goals) < 0:
+        ap.error("--steps and --rounds must be >= 1, --goals >= 0")
 
     cfg = C.validate(C.apply_overrides(C.get_preset(args.preset, args.env), args.set))
     env = build_env(cfg.env, on_reach="resample")
@@ -91,7 +93,8 @@ def main() -> None:
     print(f"{'value_goals':>12} {'ms/step':>9} {'ratio':>7}")
     for k in ks:
         print(f"{k or 'all':>12} {best[k] * 1e3:9.1f} {best[k] / best[ks[0]]:7.3f}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
