@@ -15,8 +15,9 @@
    whole buffer: the policy by maximum likelihood of ``a_t`` given ``(s_t, g)`` for the
    relabelled goals; the critic ``V(s_t, g)`` and the Q head ``Q(s_t, g, a_t)`` (every
    goal at once) regressed to the hindsight return ``gamma^(h-1)``, 0 where ``g`` never
-   holds later; 𝒱(s_j, g_t, g_k) towards ``V(s_t, g_k)`` (Eq. 5, with its own Adam,
-   learning rate and minibatch, App. G.4).
+   holds later (optionally also on the goals later states achieve, ``achieved_values``,
+   and on ``value_goals`` goals per row instead of all); 𝒱(s_j, g_t, g_k) towards
+   ``V(s_t, g_k)`` (Eq. 5, with its own Adam, learning rate and minibatch, App. G.4).
 
 Bias of the zero targets: a goal reached only after the stored trajectory ends
 counts as never reached, so V and Q underestimate, by at most ``gamma^left`` where
@@ -122,8 +123,8 @@ class GCSLConfig:
     hindsight return ``gamma^(h - 1)``. The propositions' goal vectors are places of the
     same space (the Ant's room centres), so ``V(s, g)`` of a room is learned from every
     walk that passes near its centre, not only from the rare episodes whose labels hit the
-    room: the values that 𝒱 regresses (Eq. 5) and the planner weighs (Eq. 6) then say how
-    far each room is."""
+    room, and the values that 𝒱 regresses (Eq. 5) and the planner weighs (Eq. 6) leave
+    their floor (on the CPU Ant they still misrank rooms: the README's Ant section)."""
     max_hindsight: int = 0
     """Policy tuples ``(s_t, g, a_t, h)`` only for ``h <= max_hindsight`` (0: every ``h``, as
     Alg. 2): the action of a step far from the goal it is relabelled with says little about
