@@ -73,7 +73,9 @@ def main(argv: list[str] | None = None) -> int:
     params = init_params(nets, jax.random.key(0))
     grad = jax.jit(jax.grad(lambda p, b: gcsl_loss(p, b, nets, gv, g.activation)[0]))
     rng = np.random.default_rng(0)
-    ks = [k if k <= n_goals else n_goals for k in args.goals]
+    if max(args.goals) > n_goals:
+        ap.error(f"--goals: at most {n_goals}, the env's goals")
+    ks = args.goals
     batches = {k: random_batch(rng, g.minibatch_size, env.base_observation_size,
                                env.observation_size, n_goals, env.action_size, k) for k in ks}
     for k in ks:  # compile

@@ -142,12 +142,17 @@ def test_achieved_goal_tuples_take_a_later_state_of_the_same_episode():
         assert (idx.v_future == idx.v_t).all()  # no achieved-goal values asked for
 
 
-def test_achieved_goal_value_rows_take_any_later_state_of_the_same_episode():
+def _hand_made_buffer():
+    """The hand-made collection relabelled and stored: ``(Relabelled, ReplayBuffer)``."""
     next_labels, term, trunc = _hand_made_collection()
     rel = relabel(jnp.asarray(next_labels), jnp.asarray(term), jnp.asarray(trunc))
     steps = Steps(jnp.zeros((6, 2, 1)), jnp.zeros((6, 2), jnp.int32),
                   jnp.asarray(next_labels), rel.reach_in, rel.left, rel.seg_start, rel.ahead)
-    buf = buffer_insert(buffer_init(4, 6, 1, 3), steps)
+    return rel, buffer_insert(buffer_init(4, 6, 1, 3), steps)
+
+
+def test_achieved_goal_value_rows_take_any_later_state_of_the_same_episode():
+    rel, buf = _hand_made_buffer()
     sample = jax.jit(sample_indices, static_argnums=(2, 3, 4, 5, 6, 7, 8))
     plain = sample(jax.random.key(1), buf, 4, 256, 32, 0.5, 2, 0.0, False)
     idx = jax.tree.map(lambda x: np.asarray(x).reshape(-1),
@@ -166,11 +171,7 @@ def test_achieved_goal_value_rows_take_any_later_state_of_the_same_episode():
 
 
 def test_critic_rows_may_regress_a_few_distinct_goals_each():
-    next_labels, term, trunc = _hand_made_collection()
-    rel = relabel(jnp.asarray(next_labels), jnp.asarray(term), jnp.asarray(trunc))
-    steps = Steps(jnp.zeros((6, 2, 1)), jnp.zeros((6, 2), jnp.int32),
-                  jnp.asarray(next_labels), rel.reach_in, rel.left, rel.seg_start, rel.ahead)
-    buf = buffer_insert(buffer_init(4, 6, 1, 3), steps)
+    rel, buf = _hand_made_buffer()
     sample = jax.jit(sample_indices, static_argnums=(2, 3, 4, 5, 6, 7, 8, 9))
     plain = sample(jax.random.key(1), buf, 4, 256, 32, 0.5, 0, 0.0, False, 0)
     idx = sample(jax.random.key(1), buf, 4, 256, 32, 0.5, 0, 0.0, False, 2)

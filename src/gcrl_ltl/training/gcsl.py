@@ -444,12 +444,12 @@ def make_gcsl_trainer(env: Any, cfg: GCSLConfig) -> GCSLTrainer:
             vec = jnp.where(i.pi_achieved[..., None], later, vec)
         return env.vector_observation(base, vec)
 
-    def achieved_rows(i: Indices, d: Steps) -> tuple[jax.Array | None, ...]:
-        """The critic rows conditioned on the goal of row ``v_future``: ``(obs [M, O],
-        target gamma^(h - 1) [M], mask [M])`` (None without ``achieved_values``)."""
+    def achieved_rows(i: Indices, d: Steps, base: jax.Array) -> tuple[jax.Array | None, ...]:
+        """The critic rows ``base`` ``[M, B]`` conditioned on the goal of row ``v_future``:
+        ``(obs [M, O], target gamma^(h - 1) [M], mask [M])`` (None without
+        ``achieved_values``)."""
         if cfg.achieved_values <= 0.0:
             return None, None, None
-        base = d.base_obs[i.v_t, i.v_slot]
         later = env.achieved_goal(d.base_obs[i.v_future, i.v_slot])
         h = (i.v_future - i.v_t).astype(jnp.float32)
         return env.vector_observation(base, later), cfg.gamma ** (h - 1.0), i.v_future > i.v_t
@@ -461,9 +461,10 @@ def make_gcsl_trainer(env: Any, cfg: GCSLConfig) -> GCSLTrainer:
             reach = jnp.take_along_axis(reach, i.v_goals, axis=-1)
         target, mask = hindsight_targets(reach, d.left[i.v_t, i.v_slot], cfg.gamma,
                                          cfg.censor_horizon)
-        batch = Batch(policy_observation(i, d),
-                      d.action[i.pi_t, i.pi_slot], i.pi_valid, d.base_obs[i.v_t, i.v_slot],
-                      d.action[i.v_t, i.v_slot], target, mask, i.v_goals, *achieved_rows(i, d))
+        v_base = d.base_obs[i.v_t, i.v_slot]
+        batch = Batch(policy_observation(i, d), d.action[i.pi_t, i.pi_slot], i.pi_valid, v_base,
+                      d.action[i.v_t, i.v_slot], target, mask, i.v_goals,
+                      *achieved_rows(i, d, v_base))
         agent = {k: params[k] for k in ("policy", "value", "q")}
         grads, info = jax.grad(gcsl_loss, has_aux=True)(agent, batch, nets, goal_vectors,
                                                         act_name, cfg.achieved_values)

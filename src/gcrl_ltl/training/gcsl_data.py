@@ -202,6 +202,13 @@ class Indices(NamedTuple):
     v_goals: jax.Array | None = None
 
 
+def _later_rows(rng: jax.Array, t: jax.Array, most: jax.Array) -> jax.Array:
+    """Rows ``t + h`` with ``h`` uniform in ``[1, most]`` (``t`` itself where ``most = 0``),
+    int ``[num]`` for rows ``t [num]``."""
+    h = 1 + jax.random.randint(rng, t.shape, 0, jnp.maximum(most, 1))
+    return jnp.where(most > 0, t + h, t)
+
+
 def sample_indices(rng: jax.Array, buffer: ReplayBuffer, minibatches: int, size: int,
                    gv_size: int, j0_fraction: float, max_hindsight: int = 0,
                    achieved_fraction: float = 0.0, achieved_values: bool = False,
@@ -232,18 +239,15 @@ def sample_indices(rng: jax.Array, buffer: ReplayBuffer, minibatches: int, size:
         st_t, st_slot = sample_rows(k_st, buffer, num)
         ahead = d.ahead[st_t, st_slot]
         cap = ahead if max_hindsight <= 0 else jnp.minimum(ahead, max_hindsight)
-        h = 1 + jax.random.randint(k_h, (num,), 0, jnp.maximum(cap, 1))
+        later = _later_rows(k_h, st_t, cap)
         achieved = jax.random.bernoulli(k_mix, achieved_fraction, (num,)) & (ahead > 0)
         pi_t, pi_slot = jnp.where(achieved, st_t, pi_t), jnp.where(achieved, st_slot, pi_slot)
         pi_valid = pi_valid | achieved
-        future = jnp.where(achieved, st_t + h, pi_t)
+        future = jnp.where(achieved, later, pi_t)
     v_t, v_slot = sample_rows(k_v, buffer, minibatches * size)
     v_future = v_t
     if achieved_values:  # keys of their own, as above
-        v_ahead = d.ahead[v_t, v_slot]
-        v_h = 1 + jax.random.randint(jax.random.fold_in(rng, 2), (num,), 0,
-                                     jnp.maximum(v_ahead, 1))
-        v_future = jnp.where(v_ahead > 0, v_t + v_h, v_t)
+        v_future = _later_rows(jax.random.fold_in(rng, 2), v_t, d.ahead[v_t, v_slot])
     gv = sample_goal_value_indices(k_gv, d.labels, minibatches * gv_size, j0_fraction)
     # j in [0, t] -> the same fraction of [seg_start, t]
     seg = d.seg_start[gv.t, gv.n]
