@@ -5,6 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from scipy.sparse.csgraph import floyd_warshall as scipy_floyd_warshall
+from toy_envs import GridWalk
 
 from gcrl_ltl.goal_values.values import goal_value_table, policy_log_probs_all_goals, q_all_goals
 from gcrl_ltl.rl import nn
@@ -420,40 +421,10 @@ def test_collection_repeats_the_previous_action_with_the_persistence_probability
 # ----------------------------------------------------------------------------- achieved goals
 
 
-class _GridWalk:
-    """A point on a 15 x 15 grid that sees its own (x, y) / 14; 4 moves; propositions at
-    the four corners. It has an achieved-goal space: the observed position."""
-
-    propositions = ("sw", "se", "nw", "ne")
-    observation_size, action_size, discrete_actions = 2, 4, True
-    _corners = jnp.array([[0, 0], [14, 0], [0, 14], [14, 14]], jnp.int32)
-    _moves = jnp.array([[1, 0], [-1, 0], [0, 1], [0, -1]], jnp.int32)
-
-    def reset(self, rng):
-        from brax.envs.base import State
-
-        xy = jax.random.randint(rng, (2,), 6, 9)
-        z = jnp.zeros(())
-        return State(xy, (xy / 14.0).astype(jnp.float32), z, z, {}, {})
-
-    def step(self, state, action):
-        xy = jnp.clip(state.pipeline_state + self._moves[action], 0, 14)
-        return state.replace(pipeline_state=xy, obs=(xy / 14.0).astype(jnp.float32))
-
-    def labels(self, state):
-        return jnp.all(self._corners == state.pipeline_state, axis=-1)
-
-    def achieved_goal(self, obs):
-        return obs[..., :2]
-
-    def proposition_goals(self):
-        return self._corners / 14.0
-
-
 def test_goal_env_in_an_achieved_goal_space():
     from gcrl_ltl.goal_values.goals import GoalEnv
 
-    env = GoalEnv(_GridWalk(), 30, goal_space="achieved")
+    env = GoalEnv(GridWalk(), 30, goal_space="achieved")
     np.testing.assert_allclose(env.goal_vectors, [[0, 0], [1, 0], [0, 1], [1, 1]])
     obs = jnp.array([[0.25, 0.5], [1.0, 1.0]])  # any point of the goal space
     np.testing.assert_allclose(env.achieved_goal(obs), obs)
@@ -463,12 +434,12 @@ def test_goal_env_in_an_achieved_goal_space():
     with pytest.raises(ValueError, match="no achieved-goal space"):
         GoalEnv(_letters_goal_env().env, 10, goal_space="achieved")
     with pytest.raises(ValueError, match="goal_space must be one of"):
-        GoalEnv(_GridWalk(), 30, goal_space="states")
+        GoalEnv(GridWalk(), 30, goal_space="states")
     with pytest.raises(ValueError, match="needs GoalEnv"):
-        GoalEnv(_GridWalk(), 30).achieved_goal(obs)
+        GoalEnv(GridWalk(), 30).achieved_goal(obs)
     for name in ("achieved_goals", "achieved_values"):
         with pytest.raises(ValueError, match=f"{name} > 0"):
-            make_gcsl_trainer(GoalEnv(_GridWalk(), 30), GCSLConfig(horizon=30, **{name: 1.0}))
+            make_gcsl_trainer(GoalEnv(GridWalk(), 30), GCSLConfig(horizon=30, **{name: 1.0}))
 
 
 def test_gcsl_with_achieved_goals_learns_from_every_state():
@@ -476,7 +447,7 @@ def test_gcsl_with_achieved_goals_learns_from_every_state():
     # gets there, so few steps are relabelled with a corner; every step has later states.
     from gcrl_ltl.goal_values.goals import GoalEnv
 
-    env = GoalEnv(_GridWalk(), 40, on_reach="resample", goal_space="achieved")
+    env = GoalEnv(GridWalk(), 40, on_reach="resample", goal_space="achieved")
     rates = {}
     for share in (0.0, 1.0):
         cfg = GCSLConfig(num_envs=32, horizon=40, total_steps=32 * 40 * 30,
@@ -504,7 +475,7 @@ def test_achieved_goal_values_rank_places_by_how_far_they_are():
 
     from gcrl_ltl.goal_values.goals import GoalEnv
 
-    env = GoalEnv(_GridWalk(), 40, on_reach="resample", goal_space="achieved")
+    env = GoalEnv(GridWalk(), 40, on_reach="resample", goal_space="achieved")
     rng = np.random.default_rng(0)
     cell, place = rng.integers(3, 12, (1000, 2)), rng.integers(3, 12, (1000, 2))
     moves = np.abs(cell - place).sum(-1)

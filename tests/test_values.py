@@ -3,6 +3,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from toy_envs import ChainGoalEnv
 
 from gcrl_ltl.goal_values.goal_value_train import (
@@ -102,6 +103,13 @@ def test_collection_labels_and_values():
     pos = np.asarray(jnp.argmax(data.base_obs, -1))
     np.testing.assert_array_equal(np.asarray(data.labels[..., 0]), pos == 0)
     np.testing.assert_array_equal(np.asarray(data.labels[..., 1]), pos == ENV.n - 1)
+    # the last step times the episodes out (20 steps): a timeout is not an ending by the env
+    assert not np.asarray(data.ended).any()
+    ends = collect_goal_value_data(ChainGoalEnv(n=6, episode_length=20, on_reach="terminate"),
+                                   _optimal_act, _analytic_values, None, jax.random.key(0), 8,
+                                   20)  # each reach ends its episode
+    np.testing.assert_array_equal(np.asarray(ends.ended), np.asarray(ends.reward) > 0)
+    assert np.asarray(ends.ended).any()
 
 
 def test_goal_value_regression_learns_the_chain():
@@ -219,6 +227,98 @@ def test_legs_and_their_samples():
     np.testing.assert_allclose(s.ret[here][:3], [0.25, 0.5, 1.0])  # from 0, 1, 2 to reach at 2
 
 
+def test_failed_legs_count_with_return_zero():
+    """With reach_within, a leg the env ends (a fall) and a leg still unfinished after
+    enough steps are failures; shorter unfinished legs stay unknown."""
+    from gcrl_ltl.goal_values.goal_value_train import find_legs, leg_samples
+
+    reward, ended = np.zeros((10, 3)), np.zeros((10, 3), bool)
+    reward[2, 0] = 1                   # env 0: reaches at 2, then falls at 5, then 6..9 open
+    ended[5, 0] = True
+    reward[3, 1] = 1                   # env 1: reaches at 3, then 4..9 unfinished (6 steps)
+    reward[7, 2] = 1                   # env 2: reaches at 7, then 8..9 unfinished (2 steps)
+    goal = np.zeros((10, 3), int)
+    goal[:3, 0], goal[3:6, 0], goal[6:, 0] = 1, 2, 3
+    goal[:4, 1], goal[4:, 1] = 1, 2
+    goal[:8, 2], goal[8:, 2] = 1, 2
+    legs = find_legs(reward, goal, ended, reach_within=3)
+    np.testing.assert_array_equal(legs.n, [0, 0, 0, 1, 1, 2])
+    np.testing.assert_array_equal(legs.start, [0, 3, 6, 0, 4, 0])
+    np.testing.assert_array_equal(legs.end, [2, 5, 9, 3, 9, 7])
+    np.testing.assert_array_equal(legs.reached, [1, 0, 0, 1, 0, 1])
+    np.testing.assert_array_equal(legs.cut, [0, 0, 1, 0, 1, 0])
+    np.testing.assert_array_equal(legs.has_next, [1, 0, 0, 1, 0, 0])
+    s = leg_samples(legs, 10, 0.5, np.random.default_rng(0), reach_within=3)
+    pair = s.g_from >= 0
+    # (1 -> 2) of env 0 ends in the fall, of env 1 in the collection's end: both return 0
+    assert set(s.n[pair]) == {0, 1} and np.all(s.ret[pair] == 0.0)
+    here = ~pair
+    # a cut leg's states with >= 3 steps left: env 0 states 6, 7; env 1 states 4..7
+    cut = here & (s.g_to == 3) & (s.n == 0)
+    np.testing.assert_array_equal(s.t[cut], [6, 7])
+    np.testing.assert_array_equal(s.t[here & (s.n == 1) & (s.g_to == 2)], [4, 5, 6, 7])
+    np.testing.assert_array_equal(s.t[here & (s.n == 0) & (s.g_to == 2)], [3, 4, 5])
+    assert np.all(s.ret[here & ((s.g_to == 3) | (s.g_to == 2) & (s.n < 2))] == 0.0)
+    # without reach_within the failures are not legs, as before
+    legs0 = find_legs(reward, goal, ended)
+    np.testing.assert_array_equal(legs0.end, [2, 3, 7])
+    assert legs0.reached.all() and not legs0.has_next.any()
+
+
+def _corner_walker(params, rng, obs):
+    """Straight to the goal corner along the longer axis, except to "ne" (goal (1, 1)),
+    where it wanders: obs = (x, y, goal x, goal y) / 14 (GridWalk's moves +x -x +y -y)."""
+    del params
+    d = obs[:, 2:4] - obs[:, :2]
+    along_x = jnp.abs(d[:, 0]) >= jnp.abs(d[:, 1])
+    greedy = jnp.where(along_x, jnp.where(d[:, 0] > 0, 0, 1), jnp.where(d[:, 1] > 0, 2, 3))
+    lost = jnp.all(obs[:, 2:4] > 0.99, axis=-1)
+    return jnp.where(lost, jax.random.randint(rng, greedy.shape, 0, 4), greedy)
+
+
+def test_goal_places_value_learns_distances_and_failures():
+    """𝒱 on goal places, fit per leg on measured returns with failures (reach_within): from
+    where the walker stands it values the corners it drives to by their distance, and the
+    corner it never reaches near 0; between corners it ranks the near one above the far."""
+    from toy_envs import GridWalk
+
+    from gcrl_ltl.goal_values.goal_value_train import GoalValueConfig, make_goal_value_trainer
+    from gcrl_ltl.goal_values.goals import GoalEnv
+    from gcrl_ltl.goal_values.values import goal_value_pairs, goal_value_to_goals
+
+    env = GoalEnv(GridWalk(), 60, on_reach="resample", goal_space="achieved")
+    cfg = GoalValueConfig(input="goal_places", head="sigmoid", query="leg", target="return",
+                          rule="sample", gamma=0.95, first_step="goal_value", reach_within=30,
+                          loss="bce", length=60, num_envs=64, rounds=12, samples_per_round=4096,
+                          minibatch_size=256, hidden=(64, 64), lr=3e-3)
+    init, one_round = make_goal_value_trainer(
+        env, _corner_walker, lambda p, b: jnp.zeros((*b.shape[:-1], 4)), cfg)
+    gs = init(jax.random.key(0))
+    for _ in range(cfg.rounds):
+        gs, _ = one_round(gs, None)
+    # at states the walker visits (a fresh collection); it drives straight, so the return
+    # to a corner it reaches is gamma^(moves - 1)
+    walk = collect_goal_value_data(env, _corner_walker,
+                                   lambda p, b: jnp.zeros((*b.shape[:-1], 4)), None,
+                                   jax.random.key(1), 8, 60)
+    cells = np.unique(np.rint(np.asarray(walk.base_obs).reshape(-1, 2) * 14).astype(int), axis=0)
+    here = goal_value_to_goals(gs.params, jnp.asarray(cells / 14.0, jnp.float32),
+                               jnp.full(len(cells), -1), env.goal_vectors, spec=cfg.spec)
+    corners = np.array([[0, 0], [14, 0], [0, 14]])
+    moves = np.abs(cells[:, None, :] - corners[None]).sum(-1)
+    truth, away = 0.95 ** (moves - 1.0), moves > 0
+    pred = np.asarray(here)[:, :3]
+    assert np.corrcoef(pred[away], truth[away])[0, 1] > 0.95
+    assert np.abs(pred - truth)[away].mean() < 0.05  # measured: 0.018 (0.063 with mse)
+    assert float(np.max(here[:, 3])) < 0.01  # "ne" is never reached (0.60 without reach_within)
+    pairs = np.asarray(goal_value_pairs(gs.params, jnp.zeros(2), env.goal_vectors,
+                                        spec=cfg.spec))
+    assert pairs[0, 1] > 0.5 * 0.95 ** 13 and pairs[0, 3] < 0.01  # sw -> se 14, sw -> ne never
+    with pytest.raises(ValueError, match="needs goals that are places"):
+        make_goal_value_trainer(GoalEnv(GridWalk(), 60, on_reach="resample"), _corner_walker,
+                                lambda p, b: jnp.zeros((*b.shape[:-1], 4)), cfg)
+
+
 def test_leg_targets_of_each_kind():
     """Two pair samples (1 -> 2 and 0 -> 3) and one "from here" sample (-1 -> 2), P = 4."""
     import pytest
@@ -333,3 +433,18 @@ def test_shipped_zones_goal_value_ranks_the_nearer_next_zone_higher():
             state = env.reset_to(jax.random.PRNGKey(0), zones, jnp.zeros(2), jnp.float32(heading))
             t = _table(agent, state)
             assert t[1 + j, r] > t[1 + j, w] + 0.02, (t[1 + j, r], t[1 + j, w])
+
+
+@pytest.mark.parametrize("env_arg, message", [
+    ("nope=1", "has no config field 'nope'"),
+    ("start_rooms", "expected FIELD=VALUE"),
+    ("start_rooms=((1, 0),)", "not a room without an obstacle"),
+])
+def test_the_refit_checks_its_env_overrides_in_one_line(env_arg, message, capsys):
+    from gcrl_ltl.goal_values import refit
+
+    with pytest.raises(SystemExit):
+        refit.main(["ant16rooms_cpu", "--env", env_arg, "--evaluate-only"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "error:" in err[-1] and message in err[-1]  # the usage, then one error line
+    assert not any("Traceback" in line for line in err)

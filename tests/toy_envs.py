@@ -129,3 +129,31 @@ class PointTargetEnv:
         info = {"rng": rng, "steps": jnp.where(truncation > 0, 0, steps),
                 "truncation": truncation, "final_obs": final_obs}
         return state.replace(obs=obs, reward=reward, done=truncation, info=info)
+
+
+class GridWalk:
+    """A point on a 15 x 15 grid that sees its own (x, y) / 14; 4 moves; propositions at
+    the four corners. It has an achieved-goal space: the observed position."""
+
+    propositions = ("sw", "se", "nw", "ne")
+    observation_size, action_size, discrete_actions = 2, 4, True
+    _corners = jnp.array([[0, 0], [14, 0], [0, 14], [14, 14]], jnp.int32)
+    _moves = jnp.array([[1, 0], [-1, 0], [0, 1], [0, -1]], jnp.int32)
+
+    def reset(self, rng):
+        xy = jax.random.randint(rng, (2,), 6, 9)
+        z = jnp.zeros(())
+        return State(xy, (xy / 14.0).astype(jnp.float32), z, z, {}, {})
+
+    def step(self, state, action):
+        xy = jnp.clip(state.pipeline_state + self._moves[action], 0, 14)
+        return state.replace(pipeline_state=xy, obs=(xy / 14.0).astype(jnp.float32))
+
+    def labels(self, state):
+        return jnp.all(self._corners == state.pipeline_state, axis=-1)
+
+    def achieved_goal(self, obs):
+        return obs[..., :2]
+
+    def proposition_goals(self):
+        return self._corners / 14.0

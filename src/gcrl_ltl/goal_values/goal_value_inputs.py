@@ -308,3 +308,58 @@ def zones_places(base_obs: jax.Array, num_colours: int = 4,
     place = jnp.arange(m, dtype=jnp.int32)[:, None]
     own = (place // 2 == colour) & (place < 2 * num_colours)                   # [M, C]
     return feats, jnp.where(own, place, arrive), jnp.where(own, place, tie)
+
+
+# ----------------------------------------------------------------------------- goal places
+
+
+def place_features(base_obs: jax.Array, g_from: jax.Array, g_to: jax.Array,
+                   places: jax.Array) -> jax.Array:
+    """𝒱's input where every goal is a place (``"goal_places"``: an achieved-goal space).
+
+    A goal's place is its goal vector (``GoalEnv(goal_space="achieved")``: the Ant's room
+    centres); the agent's own place is the goal its state achieves, which such envs put
+    first in the observation (``obs[..., :G]``; :func:`check_goal_places`). 𝒱 then reads
+    where a leg starts and where it ends (the maze is the same in every episode), and a
+    leg from ``g_i`` is valued as one from where the agent stands at ``g_i``'s place: every
+    state the agent passes teaches the values from its place.
+
+    Args:
+        base_obs: ``[..., B]`` base observations.
+        g_from: int ``[...]`` goal indices, ``-1`` for "from where the agent stands".
+        g_to: int ``[...]`` goal indices.
+        places: ``[P, G]`` the goals' places.
+
+    Returns:
+        ``float32[..., 3 G]``: the leg's start, its end, and end − start.
+    """
+    g = places.shape[-1]
+    lead = jnp.broadcast_shapes(base_obs.shape[:-1], g_from.shape, g_to.shape)
+    start = jnp.where((g_from < 0)[..., None], base_obs[..., :g], places[jnp.clip(g_from, 0)])
+    start = jnp.broadcast_to(start, (*lead, g))
+    end = jnp.broadcast_to(places[g_to], (*lead, g))
+    return jnp.concatenate([start, end, end - start], -1).astype(jnp.float32)
+
+
+def place_feature_size(goal_size: int) -> int:
+    """Width of :func:`place_features`."""
+    return 3 * goal_size
+
+
+def check_goal_places(env) -> None:
+    """``"goal_places"`` needs goals that are places and the agent's place first in its
+    observation: a ``GoalEnv(goal_space="achieved")`` whose ``achieved_goal(obs)`` is
+    ``obs[..., :G]``.
+
+    Raises:
+        ValueError: otherwise (one line that says what to set).
+    """
+    if getattr(env, "goal_space", None) != "achieved":
+        raise ValueError("goal_value.input = 'goal_places' needs goals that are places: "
+                         "env.goal_space=achieved (an env with an achieved-goal space)")
+    obs = jax.eval_shape(env.reset, jax.random.key(0)).obs
+    base = jnp.zeros(obs.shape[:-1] + (env.base_observation_size,), jnp.float32)
+    base = base.at[..., :env.goal_size].set(jnp.arange(1.0, env.goal_size + 1.0))
+    if not bool(jnp.all(env.achieved_goal(base) == base[..., :env.goal_size])):
+        raise ValueError("goal_value.input = 'goal_places': this env's achieved goal is not "
+                         "the first entries of its observation")

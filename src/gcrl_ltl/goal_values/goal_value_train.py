@@ -44,6 +44,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from gcrl_ltl.goal_values.goal_value_inputs import check_goal_places
 from gcrl_ltl.goal_values.values import (
     CONCAT,
     GoalValueSpec,
@@ -53,6 +54,7 @@ from gcrl_ltl.goal_values.values import (
     init_goal_value,
 )
 from gcrl_ltl.rl import adam, nn
+from gcrl_ltl.rl.wrappers import TRUNCATION
 
 
 @dataclass(frozen=True)
@@ -82,8 +84,8 @@ class GoalValueConfig:
     seed: int = 1
     """Seed of initialisation, collection and sampling."""
     input: str = "concat"
-    """𝒱's input: ``concat`` (the paper's), ``letters_centred``, ``zones_geometry``
-    (:mod:`gcrl_ltl.goal_values.goal_value_inputs`)."""
+    """𝒱's input: ``concat`` (the paper's), ``letters_centred``, ``zones_geometry``,
+    ``goal_places`` (:mod:`gcrl_ltl.goal_values.goal_value_inputs`)."""
     head: str = "sigmoid"
     """𝒱's output: ``sigmoid``, or ``linear`` (a value like the critic's)."""
     query: str = "any"
@@ -111,6 +113,20 @@ class GoalValueConfig:
     first_step: str = "critic"
     """Where the planner's first-step values come from: ``critic`` or ``goal_value``
     (𝒱(s, -1, g), learnt with ``from_here``)."""
+    loss: str = "mse"
+    """``mse``: squared error (Eq. 5); ``bce``: cross-entropy of the sigmoid head with the
+    target as a soft label. Both are minimised by the mean target, but the cross-entropy
+    weighs errors relative to the value, so values of 1e-3 and 1e-6 (−log 6.9 and 13.8
+    to the planner) stay apart where the squared error sees both as 0."""
+    reach_within: int = 0
+    """Per-leg returns count a goal reached within this many steps of the query state,
+    else 0 (0: at any time, and legs that never reach their goal are dropped, which is
+    right where the agent reaches nearly every goal within the collection). Above 0 a
+    leg the env ends before its goal (the Ant falls) is a failure, and so is a leg still
+    unfinished at the collection's end after this many steps; states of an unfinished leg
+    with fewer steps left are not samples. An agent that often fails would otherwise be
+    measured on its successes alone; the planner's per-sub-goal budget is a natural
+    value."""
 
     @property
     def spec(self) -> GoalValueSpec:
@@ -136,6 +152,8 @@ class GoalValueData(NamedTuple):
         values: critic ``V(s_t, g_k)`` for every goal, ``[T, N, P]``.
         goal: goal being chased at ``s_t``, int32 ``[T, N]``.
         reward: reward of the step taken at ``s_t``, ``[T, N]``.
+        ended: bool ``[T, N]``, the env terminated the episode at the step taken at
+            ``s_t`` (not a timeout; ``s_{t+1}`` starts a fresh one).
     """
 
     base_obs: jax.Array
@@ -143,6 +161,7 @@ class GoalValueData(NamedTuple):
     values: jax.Array
     goal: jax.Array
     reward: jax.Array
+    ended: jax.Array
 
 
 class GoalValueIndex(NamedTuple):
@@ -207,12 +226,17 @@ def goal_value_loss(
                                   activation, spec)
 
 
+LOSSES = ("mse", "bce")
+"""𝒱's regression losses (``GoalValueConfig.loss``)."""
+
+
 def masked_goal_value_loss(
     gv_params: Any, base_obs: jax.Array, g_from: jax.Array, targets: jax.Array,
     mask: jax.Array, goal_vectors: jax.Array, activation: str = "relu",
-    spec: GoalValueSpec = CONCAT,
+    spec: GoalValueSpec = CONCAT, loss: str = "mse",
 ) -> jax.Array:
-    """Mean squared error of 𝒱(s, g_from, g) against ``clip(targets, 0, 1)`` where ``mask``.
+    """Mean error of 𝒱(s, g_from, g) against ``clip(targets, 0, 1)`` where ``mask``:
+    squared (``loss="mse"``) or the cross-entropy of soft labels (``"bce"``, sigmoid head).
 
     Args:
         gv_params: 𝒱 MLP.
@@ -223,13 +247,19 @@ def masked_goal_value_loss(
         goal_vectors: ``[P, G]``.
         activation: hidden activation.
         spec: 𝒱's input and head.
+        loss: one of :data:`LOSSES`.
     """
     if spec.input == "concat" and targets.shape[-1] > 1:
         pred = goal_value_to_all(gv_params, base_obs, goal_vectors[jnp.clip(g_from, 0)],
                                  goal_vectors, activation)
     else:
         pred = goal_value_to_goals(gv_params, base_obs, g_from, goal_vectors, activation, spec)
-    err = jnp.square(pred - jnp.clip(targets, 0.0, 1.0))
+    y = jnp.clip(targets, 0.0, 1.0)
+    if loss == "bce":
+        p = jnp.clip(pred, 1e-12, 1.0 - 1e-7)
+        err = -(y * jnp.log(p) + (1.0 - y) * jnp.log1p(-p))
+    else:
+        err = jnp.square(pred - y)
     return jnp.sum(jnp.where(mask, err, 0.0)) / jnp.maximum(jnp.sum(mask), 1)
 
 
@@ -254,7 +284,8 @@ def collect_goal_value_data(
         base = base_observation(s.obs, base_size)
         nxt = v_step(s, act_fn(agent_params, key, s.obs))
         out = GoalValueData(base, s.info["labels"].astype(bool), value_all(agent_params, base),
-                            s.info["goal"].astype(jnp.int32), nxt.reward.astype(jnp.float32))
+                            s.info["goal"].astype(jnp.int32), nxt.reward.astype(jnp.float32),
+                            (nxt.done > 0) & (nxt.info[TRUNCATION] == 0))
         return nxt, out
 
     _, data = jax.lax.scan(one_step, state, jax.random.split(k_run, length))
@@ -288,10 +319,16 @@ class Legs(NamedTuple):
 
     Attributes:
         n: env of the leg, int ``[K]``.
-        start: index of its first state (0, or the state where the last goal was reached).
-        end: index of the step that reaches its goal (state ``end + 1`` is the arrival).
+        start: index of its first state (0, the state where the last goal was reached,
+            or the first state of a fresh episode).
+        end: index of the step that reaches its goal (state ``end + 1`` is the arrival);
+            for a failed leg its last state.
         goal: the goal chased.
-        has_next: whether the env's next leg is complete too (row ``k + 1``).
+        has_next: whether the leg reached its goal and the env's next leg, which starts
+            at the arrival, is a row too (row ``k + 1``, reached or failed).
+        reached: whether the leg reached its goal (False: a failure,
+            ``GoalValueConfig.reach_within``).
+        cut: a failure only because the collection ended (not the env).
     """
 
     n: np.ndarray
@@ -299,23 +336,47 @@ class Legs(NamedTuple):
     end: np.ndarray
     goal: np.ndarray
     has_next: np.ndarray
+    reached: np.ndarray
+    cut: np.ndarray
 
 
-def find_legs(reward: np.ndarray, goal: np.ndarray) -> Legs:
-    """Completed legs of a resample-mode collection.
+def find_legs(reward: np.ndarray, goal: np.ndarray, ended: np.ndarray | None = None,
+              reach_within: int = 0) -> Legs:
+    """The legs of a resample-mode collection: those that reach their goal and, with
+    ``reach_within > 0``, the failures (``GoalValueConfig.reach_within``).
 
     Args:
         reward: ``[T, N]``, > 0 on the steps that reach the goal being chased.
         goal: int ``[T, N]``, goal chased at each state.
+        ended: bool ``[T, N]``, the step ended the episode (None: never).
+        reach_within: see ``GoalValueConfig.reach_within`` (0: failures are not rows).
     """
-    t_idx, n_idx = np.nonzero(np.asarray(reward).T > 0)[::-1]  # sorted by env, then time
+    reward = np.asarray(reward)
+    length = reward.shape[0]
+    ended = np.zeros(reward.shape, bool) if ended is None else np.asarray(ended, bool)
+    reach, stop = reward.T > 0, ended.T                                    # [N, T]
+    # Legs end at a reach or where the env ends the episode, and at the collection's end.
+    last = np.zeros_like(reach)
+    last[:, -1] = True
+    n_idx, t_idx = np.nonzero(reach | stop | last)                        # sorted by env, time
     first = np.ones(len(n_idx), bool)
     first[1:] = n_idx[1:] != n_idx[:-1]
     start = np.where(first, 0, np.concatenate([[0], t_idx[:-1] + 1]))
-    has_next = np.zeros(len(n_idx), bool)
-    has_next[:-1] = n_idx[1:] == n_idx[:-1]
-    return Legs(n_idx.astype(np.int64), start.astype(np.int64), t_idx.astype(np.int64),
-                np.asarray(goal)[start, n_idx].astype(np.int64), has_next)
+    reached = reach[n_idx, t_idx]
+    fell = stop[n_idx, t_idx] & ~reached
+    cut = ~reached & ~fell & (start <= t_idx)       # unfinished when the collection ended
+    keep = reached | (reach_within > 0) & (fell | cut & (length - start >= reach_within))
+    keep &= start <= t_idx                          # (a reach on the last step leaves none)
+    nxt_same = np.zeros(len(n_idx), bool)
+    nxt_same[:-1] = n_idx[1:] == n_idx[:-1]
+    nxt_kept = np.zeros(len(n_idx), bool)
+    nxt_kept[:-1] = keep[1:]
+    has_next = reached & ~stop[n_idx, t_idx] & nxt_same & nxt_kept
+    rows = np.flatnonzero(keep)
+    return Legs(n_idx[rows].astype(np.int64), start[rows].astype(np.int64),
+                t_idx[rows].astype(np.int64),
+                np.asarray(goal)[start[rows], n_idx[rows]].astype(np.int64), has_next[rows],
+                reached[rows], cut[rows] & keep[rows])
 
 
 class LegSamples(NamedTuple):
@@ -356,11 +417,14 @@ def _leg_states(lo: np.ndarray, hi: np.ndarray, k: int, rng: np.random.Generator
 
 def leg_samples(legs: Legs, length: int, gamma: float, rng: np.random.Generator,
                 states_per_leg: int = 0, from_here: bool = True,
-                need_next: bool = True) -> LegSamples:
+                need_next: bool = True, reach_within: int = 0) -> LegSamples:
     """Samples of the per-leg regression (module docstring).
 
     Pairs ``(g_k, g_{k+1})`` are queried at the states of leg ``k`` and its arrival
     (``start_k .. end_k + 1``); with ``from_here``, ``(-1, g_k)`` at ``start_k .. end_k``.
+    A failed leg (``legs.reached`` False), or one that takes more than ``reach_within``
+    steps (when > 0), has return 0; the "from here" states of a leg cut by the
+    collection's end are those with at least ``reach_within`` steps left.
 
     Args:
         legs: from :func:`find_legs`.
@@ -369,21 +433,28 @@ def leg_samples(legs: Legs, length: int, gamma: float, rng: np.random.Generator,
         rng: NumPy generator (state subsampling).
         states_per_leg: see ``GoalValueConfig.states_per_leg``.
         from_here: add the ``g_from = -1`` samples.
-        need_next: pairs only where the next leg is complete (its return is known);
-            False keeps every leg whose arrival is stored (critic targets).
+        need_next: pairs only where the next leg's outcome is known (a row); False
+            keeps every reached leg whose arrival is stored (critic targets).
+        reach_within: see ``GoalValueConfig.reach_within`` (the failures' rows are
+            :func:`find_legs`').
     """
-    ok = (legs.has_next if need_next else legs.end + 1 < length) & (legs.end + 1 < length)
+    def measured(reached, steps):  # the return of reaching after `steps` steps
+        in_time = reached & ((steps <= reach_within) if reach_within > 0 else True)
+        return np.where(in_time, gamma ** (steps - 1.0), 0.0)
+
+    ok = legs.reached & (legs.end + 1 < length) & (legs.has_next if need_next else True)
     k = np.flatnonzero(ok)
     nxt = np.minimum(k + 1, len(legs.n) - 1)
     steps_next = legs.end[nxt] - legs.start[nxt] + 1
-    ret_next = np.where(legs.has_next[k], gamma ** (steps_next - 1.0), 0.0)
+    ret_next = measured(legs.has_next[k] & legs.reached[nxt], steps_next)
     row, t = _leg_states(legs.start[k], legs.end[k] + 1, states_per_leg, rng)
     parts = [LegSamples(t, legs.n[k][row], legs.goal[k][row], legs.goal[nxt][row],
                         ret_next[row], legs.end[k][row] + 1)]
     if from_here:
-        row, t = _leg_states(legs.start, legs.end, states_per_leg, rng)
-        parts.append(LegSamples(t, legs.n[row], np.full(len(t), -1), legs.goal[row],
-                                gamma ** (legs.end[row] - t + 0.0), t))
+        last = np.where(legs.cut, length - max(reach_within, 1), legs.end)
+        row, t = _leg_states(legs.start, last, states_per_leg, rng)
+        ret = measured(legs.reached[row], legs.end[row] - t + 1.0)
+        parts.append(LegSamples(t, legs.n[row], np.full(len(t), -1), legs.goal[row], ret, t))
     return LegSamples(*(np.concatenate(c) for c in zip(*parts, strict=True)))
 
 
@@ -458,11 +529,16 @@ def make_goal_value_trainer(
         raise ValueError("GoalValueConfig.length must not exceed the env's episode length")
     if cfg.target not in TARGETS or cfg.query not in ("any", "leg"):
         raise ValueError(f"unknown target {cfg.target!r} or query {cfg.query!r}")
+    if cfg.loss not in LOSSES or (cfg.loss == "bce" and cfg.head != "sigmoid"):
+        raise ValueError(f"loss {cfg.loss!r}: must be one of {', '.join(LOSSES)} (bce needs "
+                         "the sigmoid head)")
     if cfg.target in ("return", "bootstrap") and not cfg.per_leg:
         raise ValueError(f"target={cfg.target!r} needs query='leg'")
     if cfg.target == "bootstrap" and (not cfg.from_here or cfg.input == "concat"):
         raise ValueError("target='bootstrap' needs from_here and an input other than 'concat'")
     spec = cfg.spec
+    if spec.input == "goal_places":
+        check_goal_places(env)
     goal_vectors = jnp.asarray(env.goal_vectors, jnp.float32)
     n_mb = cfg.samples_per_round // cfg.minibatch_size
     n_samples = n_mb * cfg.minibatch_size
@@ -477,7 +553,7 @@ def make_goal_value_trainer(
     def sgd_step(c: GoalValueState, mb: _Minibatch):
         loss, grads = jax.value_and_grad(masked_goal_value_loss)(
             c.params, mb.base_obs_j, mb.g_from, mb.targets, mb.valid, goal_vectors, activation,
-            spec)
+            spec, cfg.loss)
         grads, _ = adam.clip_by_global_norm(grads, cfg.max_grad_norm)
         params, opt_state = adam.adam_update(grads, c.opt_state, c.params, cfg.lr)
         return c._replace(params=params, opt_state=opt_state), loss
@@ -521,10 +597,10 @@ def make_goal_value_trainer(
         rng, k_data, k_np, k_ep = jax.random.split(gs.rng, 4)
         data = jax.device_get(collect_jit(agent_params, k_data))
         np_rng = np.random.default_rng(np.asarray(jax.random.key_data(k_np)).ravel())
-        legs = find_legs(data.reward, data.goal)
+        legs = find_legs(data.reward, data.goal, data.ended, cfg.reach_within)
         ls = leg_samples(legs, cfg.length, cfg.gamma, np_rng, cfg.states_per_leg,
                          cfg.from_here and spec.input != "concat",
-                         need_next=cfg.target == "return")
+                         need_next=cfg.target == "return", reach_within=cfg.reach_within)
         pick = np_rng.integers(0, max(len(ls.t), 1), n_samples)
         ls = LegSamples(*(x[pick] if len(x) else np.zeros(n_samples, np.int64) for x in ls))
         at_arrival = (data.values[ls.arrival, ls.n] if cfg.target == "critic" else

@@ -3,6 +3,8 @@
     python -m gcrl_ltl.goal_values.refit letters            # checkpoints/letters.* in place
     python -m gcrl_ltl.goal_values.refit zones rounds=40 --out runs
     python -m gcrl_ltl.goal_values.refit zones --evaluate-only   # the 𝒱 as it is
+    python -m gcrl_ltl.goal_values.refit runs/ant/ant16rooms.npz input=goal_places \
+        query=leg target=return loss=bce reach_within=500 ... --env "start_rooms=((0, 1),)"
 
 The data come from the agent's own environment (``gcrl_ltl.acting.agent_envs``: on
 ZoneEnv the primitives at the evaluation temperature) in resample mode, on the
@@ -14,21 +16,27 @@ parameter bit for bit; its metadata get the new ``config.goal_value``,
 ``goal_value_input`` (the :class:`~gcrl_ltl.goal_values.values.GoalValueSpec` the agent
 loads), ``networks.goal_value``, ``evaluation.goal_value`` (sanity metrics and
 calibration against measured returns) and a ``training.goal_value_refit``
-record (command, wall time, losses, versions).
+record (command, wall time, losses, versions). ``--env FIELD=VALUE`` changes the env's
+config for the fit's data only (e.g. the Ant's episodes start in every free room, so
+that legs leave every room); goals are drawn as in training (the checkpoint's
+``env.goal_props``, and its ``env.goal_space``, which ``input=goal_places`` needs).
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
 import dataclasses
+import shlex
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import jax
 import jax.numpy as jnp
 
+import envs_mjx
 from gcrl_ltl.acting import agent_envs
 from gcrl_ltl.goal_values.goal_value_train import GoalValueConfig, make_goal_value_trainer
 from gcrl_ltl.goal_values.goals import GoalEnv
@@ -52,12 +60,19 @@ FIT_SPLIT, EVAL_SPLIT = "train", "validation"
 """Layout splits of 𝒱's data and of its calibration (module docstring)."""
 
 
-def _resample_env(name: str, length: int, split: str) -> tuple[Any, Any, GoalEnv]:
+def _resample_env(name: str, length: int, split: str,
+                  env_overrides: Mapping[str, Any] | None = None) -> tuple[Any, Any, GoalEnv]:
     """``(checkpoint, AgentEnv, resample-mode goal env)``: episodes of ``length`` steps on
-    ``split``'s layouts."""
-    ckpt, setup = agent_envs.load(name, layout_split=split)
+    ``split``'s layouts (envs with layout splits), goals drawn as in training
+    (the checkpoint's ``env.goal_props`` and ``env.goal_space``); ``env_overrides``
+    change fields of the env's config (e.g. the Ant's ``start_rooms``)."""
+    env_name = ck.read_metadata(agent_envs.resolve(name))["env_name"]
+    splits = {"layout_split": split} if envs_mjx.spec(env_name).layout_splits else {}
+    ckpt, setup = agent_envs.load(name, **splits, **dict(env_overrides or {}))
+    trained = ckpt.metadata.get("config", {}).get("env", {})
     env = GoalEnv(setup.env, length, goal_vectors=jnp.asarray(ckpt.goal_vectors),
-                  on_reach="resample")
+                  on_reach="resample", goal_props=trained.get("goal_props"),
+                  goal_space=trained.get("goal_space") or "random")
     return ckpt, setup, env
 
 
@@ -84,14 +99,16 @@ def evaluate(name: str, gv_cfg: GoalValueConfig, eval_episodes: int = 1024,
 
 def refit(name: str, gv_cfg: GoalValueConfig, progress: bool = True,
           eval_episodes: int = 1024, eval_seed: int = 2024,
-          command: str = "") -> tuple[dict, dict]:
+          command: str = "", env_overrides: Mapping[str, Any] | None = None) -> tuple[dict, dict]:
     """Fit 𝒱 for the checkpoint ``name`` on the training layouts and evaluate it on the
-    validation layouts (``command``: recorded).
+    validation layouts (``command``: recorded). ``env_overrides`` change the env's config
+    for the fit's data only (e.g. the Ant's ``start_rooms``); the evaluation uses the
+    agent's env.
 
     Returns:
         ``(params, metadata)`` of the updated checkpoint.
     """
-    ckpt, setup, env = _resample_env(name, gv_cfg.length, FIT_SPLIT)
+    ckpt, setup, env = _resample_env(name, gv_cfg.length, FIT_SPLIT, env_overrides)
     meta = dict(ckpt.metadata)
     activation = meta.get("activation", "relu")
     goal_vectors = jnp.asarray(ckpt.goal_vectors)
@@ -125,7 +142,7 @@ def refit(name: str, gv_cfg: GoalValueConfig, progress: bool = True,
     meta["training"] = {**meta.get("training", {}), "goal_value_refit": {
         "command": command,
         "how": "𝒱 refit on the shipped policy, critic and Q (gcrl_ltl.goal_values.refit)",
-        "layout_split": FIT_SPLIT,
+        "layout_split": FIT_SPLIT, "env_overrides": dict(env_overrides or {}),
         "wall_time_s": round(fit_s, 1), "losses": losses,
         "device": f"{jax.devices()[0].platform}:{jax.devices()[0].device_kind}",
         "versions": versions(),
@@ -143,6 +160,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     p.add_argument("--preset", help="config preset (default: the checkpoint's env)")
     p.add_argument("--out", help="output directory (default: next to the checkpoint)")
     p.add_argument("--eval-episodes", type=int, default=1024)
+    p.add_argument("--env", action="append", default=[], metavar="FIELD=VALUE",
+                   help="change a field of the env's config for the fit's data (a Python "
+                        "literal), e.g. start_rooms='((0, 0), (0, 1))'; repeatable")
     p.add_argument("--evaluate-only", action="store_true",
                    help="only measure the checkpoint's 𝒱 (validation layouts); writes nothing")
     args = p.parse_args(argv)
@@ -150,18 +170,47 @@ def main(argv: Sequence[str] | None = None) -> None:
         path = agent_envs.resolve(args.agent)
         env_name = ck.read_metadata(path)["env_name"]
         gv_cfg = goal_value_config(args.preset or env_name, args.overrides)
+        env_overrides = _env_overrides(env_name, args.env)
     except (FileNotFoundError, ValueError, KeyError, TypeError) as e:
         p.error(str(e).strip('"'))
     if args.evaluate_only:
         print(_summary(evaluate(args.agent, gv_cfg, args.eval_episodes)))
         return
-    command = " ".join(["python -m gcrl_ltl.goal_values.refit", args.agent, *args.overrides])
-    params, meta = refit(args.agent, gv_cfg, eval_episodes=args.eval_episodes, command=command)
+    command = " ".join(["python -m gcrl_ltl.goal_values.refit", args.agent, *args.overrides,
+                        *(f"--env {shlex.quote(e)}" for e in args.env)])
+    params, meta = refit(args.agent, gv_cfg, eval_episodes=args.eval_episodes, command=command,
+                         env_overrides=env_overrides)
     ckpt = ck.load_checkpoint(path)
     out = (Path(args.out) if args.out else path.parent) / path.stem
     saved = ck.save_checkpoint(out, params, meta, goal_vectors=ckpt.goal_vectors)
     print(saved)
     print(_summary(meta["evaluation"]["goal_value"]))
+
+
+def _env_overrides(env_name: str, items: Sequence[str]) -> dict[str, Any]:
+    """``FIELD=VALUE`` strings to env config overrides, checked by building the config.
+
+    Raises:
+        ValueError: no ``=``, a field the env's config lacks, or a value it refuses.
+    """
+    out: dict[str, Any] = {}
+    for item in items:
+        key, eq, text = item.partition("=")
+        if not eq:
+            raise ValueError(f"--env {item!r}: expected FIELD=VALUE")
+        try:
+            out[key.strip()] = ast.literal_eval(text)
+        except (ValueError, SyntaxError):
+            out[key.strip()] = text
+    config_cls = C.env_config_class(env_name)
+    fields = {f.name for f in dataclasses.fields(config_cls)} if config_cls else set()
+    unknown = sorted(set(out) - fields)
+    if unknown:
+        raise ValueError(f"--env: {env_name} has no config field {unknown[0]!r}; known: "
+                         f"{', '.join(sorted(fields))}")
+    if out:
+        config_cls(**out)
+    return out
 
 
 def _summary(report: dict[str, Any]) -> str:

@@ -13,7 +13,9 @@ planner queries it at the state it plans from (Eq. 6 weighs an edge by
   vec[g_to])`` with a sigmoid output;
 * ``"letters_centred"``, ``"zones_geometry"``: an MLP on the inputs of
   :mod:`gcrl_ltl.goal_values.goal_value_inputs`, which locate the instance of ``g_from`` the
-  agent reaches; these also answer ``g_from = -1`` ("from where the agent stands").
+  agent reaches; these also answer ``g_from = -1`` ("from where the agent stands");
+* ``"goal_places"`` (goals that are places of an achieved-goal space, the Ant's rooms):
+  an MLP on the places where a leg starts and ends; also for ``g_from = -1``.
 
 Where 𝒱's input locates the agent (``"letters_centred"``, ``"zones_geometry"``),
 :func:`goal_value_places` also gives the value of every goal from every *place* (a
@@ -39,6 +41,8 @@ from gcrl_ltl.goal_values.goal_value_inputs import (
     ZONES_FEATURES,
     letters_centre_on,
     letters_places,
+    place_feature_size,
+    place_features,
     zones_features,
     zones_places,
 )
@@ -121,7 +125,7 @@ def action_scores_all_goals(params: dict, base_obs: jax.Array, goal_vectors: jax
 
 # ----------------------------------------------------------------------------- 𝒱
 
-INPUTS = ("concat", "letters_centred", "zones_geometry")
+INPUTS = ("concat", "letters_centred", "zones_geometry", "goal_places")
 """The kinds of 𝒱 input (module docstring)."""
 
 
@@ -170,7 +174,8 @@ CONCAT = GoalValueSpec()
 def goal_value_input_size(spec: GoalValueSpec, base_size: int, goal_size: int) -> int:
     """Input width of 𝒱's MLP."""
     return {"concat": base_size + 2 * goal_size, "letters_centred": base_size + goal_size,
-            "zones_geometry": ZONES_FEATURES}[spec.input]
+            "zones_geometry": ZONES_FEATURES,
+            "goal_places": place_feature_size(goal_size)}[spec.input]
 
 
 def goal_value_network(
@@ -268,6 +273,10 @@ def goal_value_to_goals(
         return jnp.sum(out * weight[..., None], -2) / jnp.sum(weight, -1)[..., None]
     p = goal_vectors.shape[0]
     shape = (*jnp.broadcast_shapes(base_obs.shape[:-1], g_from.shape), p)
+    if spec.input == "goal_places":
+        feats = place_features(base_obs[..., None, :], g_from[..., None],
+                               jnp.broadcast_to(jnp.arange(p), shape), goal_vectors)
+        return _head(spec, nn.apply(gv_params, feats, activation)[..., 0])
     feats = zones_features(jnp.broadcast_to(base_obs[..., None, :], (*shape, base_obs.shape[-1])),
                            jnp.broadcast_to(g_from[..., None], shape),
                            jnp.broadcast_to(jnp.arange(p), shape))
@@ -302,8 +311,9 @@ def goal_value_query(
                                                                  goal_vectors.shape[-1]))
         out = _head(spec, nn.apply(gv_params, jnp.concatenate([views, to], -1), activation)[..., 0])
         return jnp.sum(out * weight, -1) / jnp.sum(weight, -1)
-    return _head(spec, nn.apply(gv_params, zones_features(base_obs, g_from, g_to),
-                                activation)[..., 0])
+    feats = (place_features(base_obs, g_from, g_to, goal_vectors)
+             if spec.input == "goal_places" else zones_features(base_obs, g_from, g_to))
+    return _head(spec, nn.apply(gv_params, feats, activation)[..., 0])
 
 
 def goal_value_pairs(

@@ -168,7 +168,8 @@ def goal_value_report(env_resample: Any, params: dict[str, Any], gv_cfg: Any, ga
             ret = gamma ** (nxt - t - 1) if nxt is not None else 0.0
             rows.append((n, t + 1, goal[t, n], goal[t + 1, n], ret))
     calibration = goal_value_calibration(env_resample, params, gv_cfg.spec, gv_cfg.rule, gamma,
-                                         activation, episodes // 4, length, seed + 2)
+                                         activation, episodes // 4, length, seed + 2,
+                                         gv_cfg.reach_within)
     if not rows:
         return {"events": 0, "calibration": calibration}
     n_idx, s_idx, g_from, g_to, ret = (np.asarray(c) for c in zip(*rows, strict=True))
@@ -233,12 +234,13 @@ def _places_calibration(params: dict[str, Any], data: Any, legs: Any, ls: Any, p
     for n, values in enumerate(first):
         goals = legs.goal[legs.n == n].tolist()
         steps = (legs.end - legs.start + 1)[legs.n == n].tolist()
+        reached = legs.reached[legs.n == n].tolist()
         where = (values.start,)
         for k, g in enumerate(goals):
             if k >= 2:
                 pairwise.append(values.pairs(goals[k - 1], g))
                 chained.append(values.row(where)[g])
-                ret.append(gamma ** (steps[k] - 1.0))
+                ret.append(gamma ** (steps[k] - 1.0) if reached[k] else 0.0)
             where = values.after(where, g)
     ret = np.asarray(ret)
     out["chained_pairwise"] = _fit(np.clip(pairwise, 0.0, 1.0), ret)
@@ -249,12 +251,13 @@ def _places_calibration(params: dict[str, Any], data: Any, legs: Any, ls: Any, p
 def goal_value_calibration(env_resample: Any, params: dict[str, Any], spec: GoalValueSpec,
                            rule: str, gamma: float, activation: str = "relu",
                            num_envs: int = 256, length: int = 75,
-                           seed: int = 2025) -> dict[str, Any]:
+                           seed: int = 2025, reach_within: int = 0) -> dict[str, Any]:
     """𝒱 against the returns the agent measures, leg by leg (module docstring).
 
     The agent acts by ``rule`` (``q_argmax`` / ``policy_mode``, deterministic, as the
     LTL agent; ``sample`` for the PPO policy) in ``num_envs`` resample-mode episodes of
-    ``length`` steps from fresh resets.
+    ``length`` steps from fresh resets. With ``reach_within`` (``GoalValueConfig``), legs
+    that fail count with return 0.
 
     Returns:
         ``{"rule", "goal_value", "goal_value_from_start"[, "goal_value_places",
@@ -283,9 +286,9 @@ def goal_value_calibration(env_resample: Any, params: dict[str, Any], spec: Goal
     data = jax.device_get(jax.jit(
         lambda rng: collect_goal_value_data(env_resample, act_fn, value_all, params, rng,
                                             num_envs, length))(jax.random.key(seed)))
-    legs = find_legs(data.reward, data.goal)
+    legs = find_legs(data.reward, data.goal, data.ended, reach_within)
     ls = leg_samples(legs, length, gamma, np.random.default_rng(seed), states_per_leg=1,
-                     from_here=True)
+                     from_here=True, reach_within=reach_within)
     pair, here = ls.g_from >= 0, ls.g_from < 0
     base = jnp.asarray(data.base_obs[ls.t, ls.n])
     gv = np.asarray(jax.jit(lambda b, f, t: goal_value_query(
