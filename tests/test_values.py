@@ -435,16 +435,17 @@ def test_shipped_zones_goal_value_ranks_the_nearer_next_zone_higher():
             assert t[1 + j, r] > t[1 + j, w] + 0.02, (t[1 + j, r], t[1 + j, w])
 
 
-@pytest.mark.parametrize("env_arg, message", [
-    ("nope=1", "has no config field 'nope'"),
-    ("start_rooms", "expected FIELD=VALUE"),
-    ("start_rooms=((1, 0),)", "not a room without an obstacle"),
+@pytest.mark.parametrize("args, message", [
+    (["--env", "nope=1"], "has no config field 'nope'"),
+    (["--env", "start_rooms"], "expected FIELD=VALUE"),
+    (["--env", "start_rooms=((1, 0),)"], "not a room without an obstacle"),
+    (["--evaluate-only", "nope=1"], "GoalValueConfig has no field 'nope'"),  # after options
 ])
-def test_the_refit_checks_its_env_overrides_in_one_line(env_arg, message, capsys):
+def test_the_refit_checks_its_env_overrides_in_one_line(args, message, capsys):
     from gcrl_ltl.goal_values import refit
 
     with pytest.raises(SystemExit):
-        refit.main(["ant16rooms_cpu", "--env", env_arg, "--evaluate-only"])
+        refit.main(["ant16rooms_cpu", "--evaluate-only", *args])
     err = capsys.readouterr().err.strip().splitlines()
     assert "error:" in err[-1] and message in err[-1]  # the usage, then one error line
     assert not any("Traceback" in line for line in err)

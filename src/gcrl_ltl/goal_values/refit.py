@@ -165,7 +165,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                         "literal), e.g. start_rooms='((0, 0), (0, 1))'; repeatable")
     p.add_argument("--evaluate-only", action="store_true",
                    help="only measure the checkpoint's 𝒱 (validation layouts); writes nothing")
-    args = p.parse_args(argv)
+    args = p.parse_intermixed_args(argv)  # overrides may follow the options
     try:  # a bad name, file or setting: one line, before any work
         path = agent_envs.resolve(args.agent)
         env_name = ck.read_metadata(path)["env_name"]
