@@ -439,9 +439,13 @@ def test_shipped_zones_goal_value_ranks_the_nearer_next_zone_higher():
     (["--env", "nope=1"], "has no config field 'nope'"),
     (["--env", "start_rooms"], "expected FIELD=VALUE"),
     (["--env", "start_rooms=((1, 0),)"], "not a room without an obstacle"),
-    (["--evaluate-only", "nope=1"], "GoalValueConfig has no field 'nope'"),  # after options
+    (["nope=1"], "GoalValueConfig has no field 'nope'"),  # overrides after the options
+    (["reach_within=-3"], "must be >= 0"),
+    (["loss=nope"], "must be one of mse, bce"),
+    (["loss=bce", "head=linear"], "loss='bce' needs head='sigmoid'"),
+    (["input=nope"], "unknown 𝒱 input 'nope'"),
 ])
-def test_the_refit_checks_its_env_overrides_in_one_line(args, message, capsys):
+def test_the_refit_answers_bad_settings_in_one_line(args, message, capsys):
     from gcrl_ltl.goal_values import refit
 
     with pytest.raises(SystemExit):
@@ -449,3 +453,12 @@ def test_the_refit_checks_its_env_overrides_in_one_line(args, message, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert "error:" in err[-1] and message in err[-1]  # the usage, then one error line
     assert not any("Traceback" in line for line in err)
+
+
+def test_the_refit_refuses_places_for_goals_that_are_not_places(capsys, tmp_path):
+    from gcrl_ltl.goal_values import refit
+
+    with pytest.raises(SystemExit):  # the shipped CPU Ant has random goal vectors
+        refit.main(["ant16rooms_cpu", "input=goal_places", "--out", str(tmp_path)])
+    assert "needs goals that are places" in capsys.readouterr().err.strip().splitlines()[-1]
+    assert not list(tmp_path.iterdir())

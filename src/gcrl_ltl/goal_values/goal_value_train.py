@@ -514,6 +514,43 @@ class _Minibatch(NamedTuple):
     valid: jax.Array
 
 
+class GoalValueSettingError(ValueError):
+    """A setting of the 𝒱 regression, or a combination, that it refuses (one line)."""
+
+
+def check_goal_value_config(cfg: GoalValueConfig, env: Any | None = None) -> None:
+    """The combinations of settings the regression refuses, before any work; with ``env``
+    also what the env must offer (its episode length, places for ``goal_places``).
+
+    Raises:
+        GoalValueSettingError: one line (the first problem found).
+    """
+    if cfg.target not in TARGETS or cfg.query not in ("any", "leg"):
+        raise GoalValueSettingError(f"unknown target {cfg.target!r} or query {cfg.query!r}; known: "
+                         f"target {', '.join(TARGETS)}, query any, leg")
+    if cfg.loss not in LOSSES:
+        raise GoalValueSettingError(f"unknown loss {cfg.loss!r}; known: {', '.join(LOSSES)}")
+    if cfg.loss == "bce" and cfg.head != "sigmoid":
+        raise GoalValueSettingError("loss='bce' needs head='sigmoid'")
+    if cfg.reach_within < 0:
+        raise GoalValueSettingError(f"reach_within = {cfg.reach_within}: must be >= 0")
+    if cfg.target in ("return", "bootstrap") and not cfg.per_leg:
+        raise GoalValueSettingError(f"target={cfg.target!r} needs query='leg'")
+    if cfg.target == "bootstrap" and (not cfg.from_here or cfg.input == "concat"):
+        raise GoalValueSettingError("target='bootstrap' needs from_here and an input other "
+                                    "than 'concat'")
+    try:  # the input, head and first step (GoalValueSpec), then what the env offers
+        cfg.spec  # noqa: B018
+        if env is None:
+            return
+        if cfg.length > getattr(env, "episode_length", cfg.length):
+            raise ValueError("GoalValueConfig.length must not exceed the env's episode length")
+        if cfg.input == "goal_places":
+            check_goal_places(env)
+    except ValueError as e:
+        raise GoalValueSettingError(str(e)) from None
+
+
 def make_goal_value_trainer(
     env: Any, act_fn: ActFn | None, value_all: ValueAllFn, cfg: GoalValueConfig,
     activation: str = "relu",
@@ -525,20 +562,8 @@ def make_goal_value_trainer(
     steps. With ``cfg.init_from_critic`` the first round starts 𝒱 from
     ``agent_params["value"]``.
     """
-    if cfg.length > getattr(env, "episode_length", cfg.length):
-        raise ValueError("GoalValueConfig.length must not exceed the env's episode length")
-    if cfg.target not in TARGETS or cfg.query not in ("any", "leg"):
-        raise ValueError(f"unknown target {cfg.target!r} or query {cfg.query!r}")
-    if cfg.loss not in LOSSES or (cfg.loss == "bce" and cfg.head != "sigmoid"):
-        raise ValueError(f"loss {cfg.loss!r}: must be one of {', '.join(LOSSES)} (bce needs "
-                         "the sigmoid head)")
-    if cfg.target in ("return", "bootstrap") and not cfg.per_leg:
-        raise ValueError(f"target={cfg.target!r} needs query='leg'")
-    if cfg.target == "bootstrap" and (not cfg.from_here or cfg.input == "concat"):
-        raise ValueError("target='bootstrap' needs from_here and an input other than 'concat'")
+    check_goal_value_config(cfg, env)
     spec = cfg.spec
-    if spec.input == "goal_places":
-        check_goal_places(env)
     goal_vectors = jnp.asarray(env.goal_vectors, jnp.float32)
     n_mb = cfg.samples_per_round // cfg.minibatch_size
     n_samples = n_mb * cfg.minibatch_size

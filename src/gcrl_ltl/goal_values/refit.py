@@ -38,7 +38,12 @@ import jax.numpy as jnp
 
 import envs_mjx
 from gcrl_ltl.acting import agent_envs
-from gcrl_ltl.goal_values.goal_value_train import GoalValueConfig, make_goal_value_trainer
+from gcrl_ltl.goal_values.goal_value_train import (
+    GoalValueConfig,
+    GoalValueSettingError,
+    check_goal_value_config,
+    make_goal_value_trainer,
+)
 from gcrl_ltl.goal_values.goals import GoalEnv
 from gcrl_ltl.goal_values.values import GoalValueSpec, value_all_goals
 from gcrl_ltl.rl.nn import apply as nn_apply
@@ -53,6 +58,8 @@ def goal_value_config(env_name: str, overrides: Sequence[str] = ()) -> GoalValue
     fields."""
     cfg = C.get_preset(env_name)
     cfg = C.apply_overrides(cfg, [f"goal_value.{o}" for o in overrides])
+    C.validate(cfg)
+    check_goal_value_config(cfg.goal_value)
     return cfg.goal_value
 
 
@@ -178,8 +185,11 @@ def main(argv: Sequence[str] | None = None) -> None:
         return
     command = " ".join(["python -m gcrl_ltl.goal_values.refit", args.agent, *args.overrides,
                         *(f"--env {shlex.quote(e)}" for e in args.env)])
-    params, meta = refit(args.agent, gv_cfg, eval_episodes=args.eval_episodes, command=command,
-                         env_overrides=env_overrides)
+    try:  # what the env must offer (goal_places) is checked before the first round
+        params, meta = refit(args.agent, gv_cfg, eval_episodes=args.eval_episodes,
+                             command=command, env_overrides=env_overrides)
+    except GoalValueSettingError as e:
+        p.error(str(e))
     ckpt = ck.load_checkpoint(path)
     out = (Path(args.out) if args.out else path.parent) / path.stem
     saved = ck.save_checkpoint(out, params, meta, goal_vectors=ckpt.goal_vectors)

@@ -28,7 +28,10 @@ import numpy as np
 
 import envs_mjx
 from gcrl_ltl.goal_values import next_labels
-from gcrl_ltl.goal_values.goal_value_train import make_goal_value_trainer
+from gcrl_ltl.goal_values.goal_value_train import (
+    check_goal_value_config,
+    make_goal_value_trainer,
+)
 from gcrl_ltl.goal_values.goals import GoalEnv
 from gcrl_ltl.goal_values.values import value_all_goals
 from gcrl_ltl.rl.networks import act
@@ -505,7 +508,9 @@ def train_goal_conditioned(
         raise V.ConfigError(f"env.name = {cfg.env.name!r}: the environment is chosen by the "
                             f"ENV argument ({env_name}), not by an override")
     C.validate(cfg)
-    try:  # a per-proposition label model needs the env's features: say so before training
+    try:  # 𝒱's settings and a label model's features: say so before training
+        if cfg.algorithm == "ppo":  # (GCSL regresses Alg. 2's 𝒱 inside its loop)
+            check_goal_value_config(cfg.goal_value)
         next_labels.model_sensors(env_name, cfg.next_labels)
     except ValueError as e:
         raise V.ConfigError(str(e)) from e
