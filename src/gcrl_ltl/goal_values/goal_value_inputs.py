@@ -357,9 +357,8 @@ def check_goal_places(env) -> None:
     if getattr(env, "goal_space", None) != "achieved":
         raise ValueError("goal_value.input = 'goal_places' needs goals that are places: "
                          "env.goal_space=achieved (an env with an achieved-goal space)")
-    obs = jax.eval_shape(env.reset, jax.random.key(0)).obs
-    base = jnp.zeros(obs.shape[:-1] + (env.base_observation_size,), jnp.float32)
-    base = base.at[..., :env.goal_size].set(jnp.arange(1.0, env.goal_size + 1.0))
-    if not bool(jnp.all(env.achieved_goal(base) == base[..., :env.goal_size])):
+    base = jnp.zeros(env.base_observation_size, jnp.float32)
+    base = base.at[:env.goal_size].set(jnp.arange(1.0, env.goal_size + 1.0))
+    if not bool(jnp.all(env.achieved_goal(base) == base[:env.goal_size])):
         raise ValueError("goal_value.input = 'goal_places': this env's achieved goal is not "
                          "the first entries of its observation")

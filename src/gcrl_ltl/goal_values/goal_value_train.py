@@ -364,7 +364,7 @@ def find_legs(reward: np.ndarray, goal: np.ndarray, ended: np.ndarray | None = N
     start = np.where(first, 0, np.concatenate([[0], t_idx[:-1] + 1]))
     reached = reach[n_idx, t_idx]
     fell = stop[n_idx, t_idx] & ~reached
-    cut = ~reached & ~fell & (start <= t_idx)       # unfinished when the collection ended
+    cut = ~reached & ~fell                          # unfinished when the collection ended
     keep = reached | (reach_within > 0) & (fell | cut & (length - start >= reach_within))
     keep &= start <= t_idx                          # (a reach on the last step leaves none)
     nxt_same = np.zeros(len(n_idx), bool)
@@ -376,7 +376,15 @@ def find_legs(reward: np.ndarray, goal: np.ndarray, ended: np.ndarray | None = N
     return Legs(n_idx[rows].astype(np.int64), start[rows].astype(np.int64),
                 t_idx[rows].astype(np.int64),
                 np.asarray(goal)[start[rows], n_idx[rows]].astype(np.int64), has_next[rows],
-                reached[rows], cut[rows] & keep[rows])
+                reached[rows], cut[rows])
+
+
+def leg_return(reached: np.ndarray, steps: np.ndarray, gamma: float,
+               reach_within: int = 0) -> np.ndarray:
+    """The measured return of a leg: ``gamma^(steps - 1)`` where it reached its goal after
+    ``steps`` steps (within ``reach_within`` when > 0), else 0 (NumPy, broadcast)."""
+    in_time = np.asarray(reached) & ((steps <= reach_within) if reach_within > 0 else True)
+    return np.where(in_time, gamma ** (np.asarray(steps, np.float64) - 1.0), 0.0)
 
 
 class LegSamples(NamedTuple):
@@ -438,22 +446,18 @@ def leg_samples(legs: Legs, length: int, gamma: float, rng: np.random.Generator,
         reach_within: see ``GoalValueConfig.reach_within`` (the failures' rows are
             :func:`find_legs`').
     """
-    def measured(reached, steps):  # the return of reaching after `steps` steps
-        in_time = reached & ((steps <= reach_within) if reach_within > 0 else True)
-        return np.where(in_time, gamma ** (steps - 1.0), 0.0)
-
     ok = legs.reached & (legs.end + 1 < length) & (legs.has_next if need_next else True)
     k = np.flatnonzero(ok)
     nxt = np.minimum(k + 1, len(legs.n) - 1)
     steps_next = legs.end[nxt] - legs.start[nxt] + 1
-    ret_next = measured(legs.has_next[k] & legs.reached[nxt], steps_next)
+    ret_next = leg_return(legs.has_next[k] & legs.reached[nxt], steps_next, gamma, reach_within)
     row, t = _leg_states(legs.start[k], legs.end[k] + 1, states_per_leg, rng)
     parts = [LegSamples(t, legs.n[k][row], legs.goal[k][row], legs.goal[nxt][row],
                         ret_next[row], legs.end[k][row] + 1)]
     if from_here:
         last = np.where(legs.cut, length - max(reach_within, 1), legs.end)
         row, t = _leg_states(legs.start, last, states_per_leg, rng)
-        ret = measured(legs.reached[row], legs.end[row] - t + 1.0)
+        ret = leg_return(legs.reached[row], legs.end[row] - t + 1.0, gamma, reach_within)
         parts.append(LegSamples(t, legs.n[row], np.full(len(t), -1), legs.goal[row], ret, t))
     return LegSamples(*(np.concatenate(c) for c in zip(*parts, strict=True)))
 
@@ -526,8 +530,8 @@ def check_goal_value_config(cfg: GoalValueConfig, env: Any | None = None) -> Non
         GoalValueSettingError: one line (the first problem found).
     """
     if cfg.target not in TARGETS or cfg.query not in ("any", "leg"):
-        raise GoalValueSettingError(f"unknown target {cfg.target!r} or query {cfg.query!r}; known: "
-                         f"target {', '.join(TARGETS)}, query any, leg")
+        raise GoalValueSettingError(f"unknown target {cfg.target!r} or query {cfg.query!r}; "
+                                    f"known: target {', '.join(TARGETS)}, query any, leg")
     if cfg.loss not in LOSSES:
         raise GoalValueSettingError(f"unknown loss {cfg.loss!r}; known: {', '.join(LOSSES)}")
     if cfg.loss == "bce" and cfg.head != "sigmoid":

@@ -17,7 +17,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from gcrl_ltl.goal_values.goal_value_train import GoalValueConfig
+from gcrl_ltl.goal_values.goal_value_train import LOSSES, GoalValueConfig
 from gcrl_ltl.goal_values.goals import GOAL_SPACES, has_achieved_goals
 from gcrl_ltl.goal_values.next_labels import NextLabelConfig
 from gcrl_ltl.rl.ppo import PPOConfig
@@ -170,7 +170,7 @@ def _rules() -> dict[str, V.Rule]:
         "ppo.q_bootstrap": V.one_of("critic", "max_q"),
         "goal_value.hidden": V.widths(), "goal_value.j0_fraction": unit,
         "goal_value.rounds": V.at_least(0), "goal_value.seed": V.at_least(0),
-        "goal_value.loss": V.one_of("mse", "bce"), "goal_value.reach_within": V.at_least(0),
+        "goal_value.loss": V.one_of(*LOSSES), "goal_value.reach_within": V.at_least(0),
         "next_labels.hidden": V.widths(), "next_labels.seed": V.at_least(0),
         "next_labels.horizons": (lambda v: len(v) > 0 and all(int(h) > 0 for h in v)
                                  and list(v) == sorted(set(v)),

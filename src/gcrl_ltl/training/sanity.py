@@ -24,6 +24,7 @@ import numpy as np
 from gcrl_ltl.goal_values.goal_value_train import (
     collect_goal_value_data,
     find_legs,
+    leg_return,
     leg_samples,
     rule_act_fn,
 )
@@ -214,7 +215,7 @@ def _planner_values(params: dict[str, Any], base_obs: jax.Array, goal_vectors: j
 
 def _places_calibration(params: dict[str, Any], data: Any, legs: Any, ls: Any, pair: np.ndarray,
                         gamma: float, goal_vectors: jax.Array, activation: str,
-                        spec: GoalValueSpec) -> dict[str, Any]:
+                        spec: GoalValueSpec, reach_within: int = 0) -> dict[str, Any]:
     """The values the place-aware planner weighs legs by, against the measured returns.
 
     ``goal_value_places``: at every leg start ``s`` (the pairs of ``goal_value``), the
@@ -240,7 +241,7 @@ def _places_calibration(params: dict[str, Any], data: Any, legs: Any, ls: Any, p
             if k >= 2:
                 pairwise.append(values.pairs(goals[k - 1], g))
                 chained.append(values.row(where)[g])
-                ret.append(gamma ** (steps[k] - 1.0) if reached[k] else 0.0)
+                ret.append(leg_return(reached[k], steps[k], gamma, reach_within))
             where = values.after(where, g)
     ret = np.asarray(ret)
     out["chained_pairwise"] = _fit(np.clip(pairwise, 0.0, 1.0), ret)
@@ -302,7 +303,7 @@ def goal_value_calibration(env_resample: Any, params: dict[str, Any], spec: Goal
                                                          ls.ret[pair][from_start])}
     if has_places(spec):
         out.update(_places_calibration(params, data, legs, ls, pair, gamma, goal_vectors,
-                                       activation, spec))
+                                       activation, spec, reach_within))
     v_arr = np.clip(data.values[ls.arrival[pair], ls.n[pair], ls.g_to[pair]], 0.0, 1.0)
     out["critic_at_arrival"] = _fit(v_arr, ls.ret[pair])
     v_first = np.clip(data.values[ls.t[here], ls.n[here], ls.g_to[here]], 0.0, 1.0)
