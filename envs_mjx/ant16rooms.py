@@ -693,7 +693,8 @@ _REACHABLE = tuple(p for p in PROPOSITIONS
                    if tuple(int(x) for x in p.split("_")[1:]) not in OBSTACLE_ROOMS)
 
 
-def _ant_preset(num_envs: int, buffer_size: int, eval_envs: int) -> dict:
+def _ant_preset(num_envs: int, buffer_size: int, eval_envs: int, primitives: str,
+                primitive_temperature: float) -> dict:
     """GCSL with the goal graph (Alg. 2, App. G.4) over the 16 mixes of the primitives:
     3e6 env steps (Table 2), 1000-step episodes from the start room, (256, 256, 256)
     networks, policy lr 5e-4 / minibatch 512, 𝒱 lr 1e-3 / minibatch 100, γ 0.99.
@@ -703,11 +704,13 @@ def _ant_preset(num_envs: int, buffer_size: int, eval_envs: int) -> dict:
     walks the maximum-likelihood policy hardly learns (LetterWorld: policy mode 0.19,
     with a bound 0.58). Episodes start in the start room only: starting half of them in
     the 13 other free rooms (`env.train_config.start_rooms`) with hindsight up to 400
-    made the CPU agent worse (README)."""
+    made the CPU agent worse (README). ``primitives``: the skills' checkpoint (the CPU
+    preset's are shipped, so it trains right after install) and the temperature they are
+    trained and acted at."""
     return {
         "algorithm": "gcsl",
         "env.episode_length": SUBGOAL_BUDGET, "env.goal_dim": 24, "env.discrete": True,
-        "env.primitives": "ant_primitives", "env.primitive_temperature": 1.0,
+        "env.primitives": primitives, "env.primitive_temperature": primitive_temperature,
         "env.goal_props": _REACHABLE,
         "gcsl.num_envs": num_envs, "gcsl.horizon": SUBGOAL_BUDGET,
         "gcsl.total_steps": 3_000_000, "gcsl.buffer_size": buffer_size, "gcsl.epochs": 4,
@@ -734,9 +737,12 @@ SPEC = EnvSpec(
     agent=AgentSettings(sigma=0.9, exclusive=True, action_scores="policy",
                         combine_when_avoiding=False, primitive_temperature=None),
     presets=frozen(
-        ant16rooms=frozen(_ant_preset(num_envs=256, buffer_size=3_000_000, eval_envs=512)),
-        ant16rooms_cpu=frozen(_ant_preset(num_envs=64, buffer_size=1_000_000,
-                                          eval_envs=64)),
+        ant16rooms=frozen(_ant_preset(num_envs=256, buffer_size=3_000_000, eval_envs=512,
+                                      primitives="ant_primitives",
+                                      primitive_temperature=1.0)),
+        ant16rooms_cpu=frozen(_ant_preset(num_envs=64, buffer_size=1_000_000, eval_envs=64,
+                                          primitives="ant_primitives_cpu",
+                                          primitive_temperature=0.7)),
     ),
     families=frozen({
         f"ant16_phi{k}": TaskFamily(

@@ -13,6 +13,7 @@ and print mean ± sd.
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 from pathlib import Path
 
@@ -51,8 +52,11 @@ def main(argv: list[str] | None = None) -> list[Path]:
             saved.append(out / f"{name}_s{seed}.npz")
             continue
         resume = (out / f"{name}_s{seed}.train.npz").exists()
-        print(f"# seed {seed}: gcrl-ltl train {args.env} --set {' '.join(overrides)}"
-              + (" --resume" if resume else ""), flush=True)
+        command = ["gcrl-ltl", "train", args.env, *(["--preset", args.preset] if args.preset
+                                                     else []),
+                   *(a for o in overrides for a in ("--set", o)), "--out", str(out),
+                   "--name", f"{name}_s{seed}", *(["--resume"] if resume else [])]
+        print(f"# seed {seed}: {shlex.join(command)}", flush=True)
         saved.append(train_goal_conditioned(args.env, args.preset, overrides, out, resume,
                                             not args.no_progress, f"{name}_s{seed}"))
         print(saved[-1], flush=True)

@@ -138,6 +138,8 @@ def test_resume_may_extend_the_run_but_names_fields_that_change_the_result(tmp_p
     ("goal_value.loss=bce goal_value.head=linear", "loss='bce' needs head='sigmoid'"),
     ("goal_value.reach_within=-1", "goal_value.reach_within = -1: must be >= 0"),
     ("goal_value.query=any goal_value.target=return", "target='return' needs query='leg'"),
+    ("env.primitives=no_such_skills",
+     "env.primitives = 'no_such_skills': no checkpoint .*'gcrl-ltl train letters --skills'"),
 ])
 def test_bad_settings_are_refused_before_training(tmp_path, override, message):
     from gcrl_ltl.training.validation import ConfigError

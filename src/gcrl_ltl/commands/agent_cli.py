@@ -185,14 +185,13 @@ def _check_overrides(env: str, preset: str | None, overrides: list[str]) -> None
         C.validate(cfg)
     except ValueError as e:
         raise CommandError(str(e)) from None
-    if cfg.env.primitives:  # the skills the agent acts through must exist already
-        from gcrl_ltl.acting.agent_envs import resolve
+    from gcrl_ltl.training.train import check_primitives
+    from gcrl_ltl.training.validation import ConfigError
 
-        try:
-            resolve(cfg.env.primitives)
-        except FileNotFoundError as e:
-            raise CommandError(f"env.primitives = {cfg.env.primitives!r}: {e}; train them "
-                               f"first with 'gcrl-ltl train {env} --skills'") from None
+    try:  # the skills the agent acts through must exist already
+        check_primitives(cfg.env)
+    except ConfigError as e:
+        raise CommandError(str(e)) from None
 
 
 def _train_skills(args: argparse.Namespace) -> int:

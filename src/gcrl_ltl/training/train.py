@@ -42,6 +42,23 @@ from gcrl_ltl.training import validation as V
 from gcrl_ltl.training.sanity import evaluate_goal_reaching, goal_value_sanity
 
 
+def check_primitives(env_cfg: C.EnvConfig) -> None:
+    """The primitive skills the agent acts through (``env.primitives``) must exist already.
+
+    Raises:
+        ConfigError: one line naming the setting and how to train the skills.
+    """
+    if not env_cfg.primitives:
+        return
+    from gcrl_ltl.acting.agent_envs import resolve
+
+    try:
+        resolve(env_cfg.primitives)
+    except FileNotFoundError as e:
+        raise V.ConfigError(f"env.primitives = {env_cfg.primitives!r}: {e}; train them first "
+                            f"with 'gcrl-ltl train {env_cfg.name} --skills'") from None
+
+
 def build_env(env_cfg: C.EnvConfig, on_reach: str = "terminate", training: bool = False
               ) -> GoalEnv:
     """The goal-conditioned env of a config (``on_reach="resample"`` for 𝒱 data);
@@ -508,6 +525,7 @@ def train_goal_conditioned(
         raise V.ConfigError(f"env.name = {cfg.env.name!r}: the environment is chosen by the "
                             f"ENV argument ({env_name}), not by an override")
     C.validate(cfg)
+    check_primitives(cfg.env)
     try:  # 𝒱's settings and a label model's features: say so before training
         if cfg.algorithm == "ppo":  # (GCSL regresses Alg. 2's 𝒱 inside its loop)
             check_goal_value_config(cfg.goal_value)
