@@ -138,6 +138,13 @@ def test_resume_may_extend_the_run_but_names_fields_that_change_the_result(tmp_p
     ("goal_value.loss=bce goal_value.head=linear", "loss='bce' needs head='sigmoid'"),
     ("goal_value.reach_within=-1", "goal_value.reach_within = -1: must be >= 0"),
     ("goal_value.query=any goal_value.target=return", "target='return' needs query='leg'"),
+    ("env.value_config.nope=1", "env.value_config.nope: letters has no such setting"),
+    ("algorithm=gcsl gcsl.goal_value_fit=both", "gcsl.goal_value_fit = 'both': must be one of"),
+    ("algorithm=gcsl gcsl.horizon=75 gcsl.goal_value_fit=legs "
+     "goal_value.init_from_critic=false goal_value.loss=bce goal_value.head=linear",
+     "loss='bce' needs head='sigmoid'"),
+    ("goal_value.hidden=12", r"goal_value.hidden = \(12,\) must be the critic's "
+     r"ppo.value_hidden = \(128, 128\)"),
     ("env.primitives=no_such_skills",
      "env.primitives = 'no_such_skills': no checkpoint .*'gcrl-ltl train letters --skills'"),
 ])
@@ -197,6 +204,43 @@ def test_gcsl_pipeline_end_to_end_on_letters(tmp_path):
 
     result = LTLAgent.load(str(path)).run("F a", episodes=4, seed=0)
     assert result.success.shape == (4,)
+    assert meta["goal_value_input"]["input"] == "concat"  # Alg. 2's 𝒱
+    assert "goal_value_wall_time_s" not in meta["training"]
+
+
+def test_a_gcsl_agent_may_ship_the_goal_value_of_the_legs_it_drives(tmp_path):
+    """``gcsl.goal_value_fit=legs``: after GCSL, 𝒱 is the ``goal_value`` section's
+    regression on the trained agent's own legs (as PPO's), recorded as such, and the
+    planner loads it."""
+    overrides = ["algorithm=gcsl", "gcsl.num_envs=8", "gcsl.horizon=32", "gcsl.total_steps=512",
+                 "gcsl.buffer_size=2048", "gcsl.minibatch_size=64",
+                 "gcsl.goal_value_minibatch_size=32", "gcsl.policy_hidden=16",
+                 "gcsl.value_hidden=16", "gcsl.q_hidden=16", "gcsl.goal_value_hidden=20",
+                 "gcsl.goal_value_fit=legs", "goal_value.length=32", "goal_value.rounds=2",
+                 "goal_value.num_envs=8", "goal_value.samples_per_round=256",
+                 "goal_value.minibatch_size=64", "goal_value.hidden=16",
+                 "goal_value.query=leg", "goal_value.target=return",
+                 "goal_value.rule=policy_mode", "env.value_config.pool_seed=5",
+                 "eval.num_envs=16"]
+    path = train_goal_conditioned("letters", overrides=overrides, out_dir=tmp_path,
+                                  progress=False)
+    ckpt = ck.load_checkpoint(path)
+    meta = ckpt.metadata
+    cfg = C.apply_overrides(C.get_preset("letters"), overrides)
+    assert meta["goal_value_input"] == cfg.goal_value.spec.to_dict()
+    assert meta["networks"]["goal_value"][1:-1] == [16]  # the section's 𝒱, not Alg. 2's
+    assert len(meta["training"]["goal_value_losses"]) == 2
+    assert "legs" in meta["training"]["how"]
+    from gcrl_ltl.goal_values.refit import fit_env_overrides
+
+    # a refit fits on the episodes training fitted 𝒱 on, unless told otherwise
+    assert fit_env_overrides(str(path)) == {"pool_seed": 5}
+    assert fit_env_overrides(str(path), {"pool_seed": 7, "copies": 1}) == {"pool_seed": 7,
+                                                                            "copies": 1}
+    from gcrl_ltl.acting.agent import LTLAgent
+
+    result = LTLAgent.load(str(path)).run("F a", episodes=4, seed=0)
+    assert result.success.shape == (4,)
 
 
 def test_train_config_changes_the_training_episodes_only():
@@ -214,6 +258,18 @@ def test_train_config_changes_the_training_episodes_only():
     shown = {s.key: s.value for s in C.settings(cfg)}
     assert shown["env.train_config.pool_seed"] == 3 and shown["env.config.pool_seed"] == 0
     assert shown["env.train_config.copies"] == 1  # training's copies: env.config's
+
+
+def test_value_config_changes_the_goal_value_episodes_only():
+    """``env.value_config`` is added to ``env.config`` for 𝒱's data alone."""
+    from gcrl_ltl.training.train import acting_resample_env, build_env
+
+    cfg = C.apply_overrides(C.get_preset("letters"), ["env.value_config.pool_seed=5",
+                                                      "env.train_config.pool_seed=3"])
+    assert acting_resample_env(cfg, values=True).env.config.pool_seed == 5
+    assert acting_resample_env(cfg).env.config.pool_seed == 0
+    assert build_env(cfg.env, training=True).env.config.pool_seed == 3
+    assert {s.key: s.value for s in C.settings(cfg)}["env.value_config.pool_seed"] == 5
 
 
 def test_pairs_parse_from_the_command_line():

@@ -67,6 +67,14 @@ FIT_SPLIT, EVAL_SPLIT = "train", "validation"
 """Layout splits of 𝒱's data and of its calibration (module docstring)."""
 
 
+def fit_env_overrides(name: str, env_overrides: Mapping[str, Any] | None = None
+                      ) -> dict[str, Any]:
+    """The env overrides of 𝒱's data: the checkpoint's ``env.value_config`` (what training
+    fitted 𝒱 on), then ``env_overrides``."""
+    trained = ck.read_metadata(agent_envs.resolve(name)).get("config", {}).get("env", {})
+    return {**(trained.get("value_config") or {}), **dict(env_overrides or {})}
+
+
 def _resample_env(name: str, length: int, split: str,
                   env_overrides: Mapping[str, Any] | None = None) -> tuple[Any, Any, GoalEnv]:
     """``(checkpoint, AgentEnv, resample-mode goal env)``: episodes of ``length`` steps on
@@ -109,12 +117,13 @@ def refit(name: str, gv_cfg: GoalValueConfig, progress: bool = True,
           command: str = "", env_overrides: Mapping[str, Any] | None = None) -> tuple[dict, dict]:
     """Fit 𝒱 for the checkpoint ``name`` on the training layouts and evaluate it on the
     validation layouts (``command``: recorded). ``env_overrides`` change the env's config
-    for the fit's data only (e.g. the Ant's ``start_rooms``); the evaluation uses the
-    agent's env.
+    for the fit's data only (e.g. the Ant's ``start_rooms``), on top of the checkpoint's
+    ``env.value_config``; the evaluation uses the agent's env.
 
     Returns:
         ``(params, metadata)`` of the updated checkpoint.
     """
+    env_overrides = fit_env_overrides(name, env_overrides)
     ckpt, setup, env = _resample_env(name, gv_cfg.length, FIT_SPLIT, env_overrides)
     meta = dict(ckpt.metadata)
     activation = meta.get("activation", "relu")
@@ -149,7 +158,7 @@ def refit(name: str, gv_cfg: GoalValueConfig, progress: bool = True,
     meta["training"] = {**meta.get("training", {}), "goal_value_refit": {
         "command": command,
         "how": "𝒱 refit on the shipped policy, critic and Q (gcrl_ltl.goal_values.refit)",
-        "layout_split": FIT_SPLIT, "env_overrides": dict(env_overrides or {}),
+        "layout_split": FIT_SPLIT, "env_overrides": env_overrides,
         "wall_time_s": round(fit_s, 1), "losses": losses,
         "device": f"{jax.devices()[0].platform}:{jax.devices()[0].device_kind}",
         "versions": versions(),
@@ -169,7 +178,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     p.add_argument("--eval-episodes", type=int, default=1024)
     p.add_argument("--env", action="append", default=[], metavar="FIELD=VALUE",
                    help="change a field of the env's config for the fit's data (a Python "
-                        "literal), e.g. start_rooms='((0, 0), (0, 1))'; repeatable")
+                        "literal), e.g. start_rooms='((0, 0), (0, 1))', on top of the "
+                        "checkpoint's env.value_config; repeatable")
     p.add_argument("--evaluate-only", action="store_true",
                    help="only measure the checkpoint's 𝒱 (validation layouts); writes nothing")
     args = p.parse_intermixed_args(argv)  # overrides may follow the options

@@ -22,7 +22,7 @@ from gcrl_ltl.goal_values.goals import GOAL_SPACES, has_achieved_goals
 from gcrl_ltl.goal_values.next_labels import NextLabelConfig
 from gcrl_ltl.rl.ppo import PPOConfig
 from gcrl_ltl.training import validation as V
-from gcrl_ltl.training.gcsl import GCSLConfig
+from gcrl_ltl.training.gcsl import GOAL_VALUE_FITS, GCSLConfig
 
 
 @dataclass(frozen=True)
@@ -38,6 +38,11 @@ class EnvConfig:
     Ant's ``start_rooms``: data that leave every room); the agent acts, and training's
     sanity evaluation runs, in the env of ``config`` alone (the checkpoint's
     ``env_config``)."""
+    value_config: Mapping[str, Any] = field(default_factory=dict)
+    """Further overrides for the episodes 𝒱 is fitted on after training (PPO's
+    ``goal_value`` regression, GCSL's with ``gcsl.goal_value_fit=legs``), on top of
+    ``config`` (e.g. the Ant's ``start_rooms``: legs that leave every room); neither the
+    learner's episodes nor the agent use them."""
     episode_length: int = 75
     """Timeout of goal-reaching episodes (a truncation)."""
     goal_dim: int | None = None
@@ -193,6 +198,7 @@ def _rules() -> dict[str, V.Rule]:
         "gcsl.seed": V.at_least(0), "gcsl.activation": V.one_of(*ACTIVATIONS),
         "gcsl.max_hindsight": V.at_least(0), "gcsl.achieved_goals": unit,
         "gcsl.achieved_values": V.at_least(0), "gcsl.value_goals": V.at_least(0),
+        "gcsl.goal_value_fit": V.one_of(*GOAL_VALUE_FITS),
         **{f"gcsl.{k}": V.widths() for k in ("policy_hidden", "value_hidden", "q_hidden",
                                               "goal_value_hidden")},
     })
@@ -208,8 +214,9 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     """Check every field's range before training starts (one-line :class:`ConfigError`).
 
     Besides the per-field ranges: a PPO batch must hold at least one minibatch, the
-    𝒱 regression at least one minibatch per round, and ``env.config`` and
-    ``env.train_config`` may only name fields of the environment's config dataclass.
+    𝒱 regression at least one minibatch per round, and ``env.config``,
+    ``env.train_config`` and ``env.value_config`` may only name fields of the
+    environment's config dataclass.
     """
     import envs_mjx
 
@@ -235,6 +242,12 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     if g.length > cfg.env.episode_length:
         raise V.ConfigError(f"goal_value.length = {g.length}: must be at most "
                             f"env.episode_length = {cfg.env.episode_length}")
+    learner_cfg = learner(cfg)
+    if (g.init_from_critic and (cfg.algorithm == "ppo" or cfg.gcsl.goal_value_fit == "legs")
+            and tuple(g.hidden) != tuple(learner_cfg.value_hidden)):
+        raise V.ConfigError(f"goal_value.init_from_critic starts 𝒱 from the critic: "
+                            f"goal_value.hidden = {tuple(g.hidden)} must be the critic's "
+                            f"{cfg.algorithm}.value_hidden = {tuple(learner_cfg.value_hidden)}")
     if cfg.env.name not in envs_mjx.names():
         raise V.ConfigError(f"env.name = {cfg.env.name!r}: must be one of "
                             f"{', '.join(envs_mjx.names())}")
@@ -243,7 +256,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         raise V.ConfigError(f"env.goal_space = achieved: {cfg.env.name} has no achieved-goal "
                             "space (no achieved_goal/proposition_goals); use random")
     known = env_config_fields(cfg.env.name)
-    for section in ("config", "train_config"):
+    for section in ("config", "train_config", "value_config"):
         unknown = sorted(set(getattr(cfg.env, section)) - set(known))
         if unknown:
             raise V.ConfigError(f"env.{section}.{unknown[0]}: {cfg.env.name} has no such "
@@ -332,7 +345,7 @@ def settings(cfg: TrainConfig) -> list[Setting]:
                 walk(value, base, f"{key}.")
             elif key == "env.config":
                 out.extend(_env_settings(cfg.env.name, value, key))
-            elif key == "env.train_config":  # what training uses: on top of env.config
+            elif key in ("env.train_config", "env.value_config"):  # on top of env.config
                 out.extend(_env_settings(cfg.env.name, {**cfg.env.config, **value}, key))
             else:
                 out.append(Setting(key, value, base, docs.get(f.name, "")))

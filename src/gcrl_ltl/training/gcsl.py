@@ -74,6 +74,9 @@ from gcrl_ltl.training.gcsl_data import (
 )
 from gcrl_ltl.training.goal_graph import GraphPlan, graph_step, plan_episode
 
+GOAL_VALUE_FITS = ("alg2", "legs")
+"""``GCSLConfig.goal_value_fit`` choices."""
+
 
 @dataclass(frozen=True)
 class GCSLConfig:
@@ -138,6 +141,14 @@ class GCSLConfig:
     censor_horizon: int = 0
     """Zero targets (goal never reached later) are used only for steps with at least this
     many observed steps after them, or whose episode terminated (0: all)."""
+    goal_value_fit: str = "alg2"
+    """Which 𝒱 the agent ships (`GOAL_VALUE_FITS`): ``"alg2"``, the 𝒱 regressed with the
+    policy on the critic's hindsight values of the collecting behaviour (Eq. 5 inside
+    Alg. 2, the ``gcsl.goal_value_*`` settings); ``"legs"``, after training, a 𝒱 fitted
+    on the returns of the legs the trained agent itself drives while chasing goals by its
+    own rule (the ``goal_value.*`` section, as PPO's 𝒱; episodes of ``env.value_config``).
+    Where the behaviour seldom reaches most goals, Alg. 2's values rank goals by how often
+    the walk passed them, not by what the policy can drive (README, Ant-16rooms)."""
     goal_value_lr: float = 1e-3
     """Adam learning rate of 𝒱 (App. G.4: 1e-3)."""
     goal_value_minibatch_size: int = 100

@@ -59,12 +59,14 @@ def check_primitives(env_cfg: C.EnvConfig) -> None:
                             f"with 'gcrl-ltl train {env_cfg.name} --skills'") from None
 
 
-def build_env(env_cfg: C.EnvConfig, on_reach: str = "terminate", training: bool = False
-              ) -> GoalEnv:
+def build_env(env_cfg: C.EnvConfig, on_reach: str = "terminate", training: bool = False,
+              values: bool = False) -> GoalEnv:
     """The goal-conditioned env of a config (``on_reach="resample"`` for 𝒱 data);
-    ``training=True`` adds ``env_cfg.train_config`` (the episodes the learner collects)."""
+    ``training=True`` adds ``env_cfg.train_config`` (the episodes the learner collects),
+    ``values=True`` ``env_cfg.value_config`` (the episodes 𝒱 is fitted on)."""
     base = envs_mjx.make(env_cfg.name, **{**env_cfg.config,
-                                          **(env_cfg.train_config if training else {})})
+                                          **(env_cfg.train_config if training else {}),
+                                          **(env_cfg.value_config if values else {})})
     if env_cfg.primitives:
         from gcrl_ltl.acting.agent_envs import resolve
         from gcrl_ltl.training.primitives import PrimitiveActionEnv
@@ -74,6 +76,17 @@ def build_env(env_cfg: C.EnvConfig, on_reach: str = "terminate", training: bool 
     return GoalEnv(base, env_cfg.episode_length, goal_dim=env_cfg.goal_dim,
                    goal_seed=env_cfg.goal_seed, on_reach=on_reach,
                    goal_props=env_cfg.goal_props or None, goal_space=env_cfg.goal_space)
+
+
+def acting_resample_env(cfg: C.TrainConfig, values: bool = False) -> GoalEnv:
+    """The resample-mode env of the agent as it acts: its primitives at the temperature it
+    acts with (the env spec's, or the trained one), since 𝒱 predicts the agent's returns,
+    not the training policy's; ``values=True`` adds ``env.value_config`` (𝒱's data)."""
+    acting = envs_mjx.spec(cfg.env.name).agent.acting_temperature(
+        cfg.env.primitive_temperature)
+    env_cfg = (dataclasses.replace(cfg.env, primitive_temperature=acting)
+               if cfg.env.primitives else cfg.env)
+    return build_env(env_cfg, on_reach="resample", values=values)
 
 
 def learner_env(env_cfg: C.EnvConfig, acting: GoalEnv, on_reach: str = "terminate") -> GoalEnv:
@@ -329,11 +342,12 @@ def tensorboard_logger(logdir: str | Path) -> ProgressFn:
     return log
 
 
-RESUMABLE_FIELDS = ("ppo.total_steps", "checkpoint_every", "eval.num_envs", "eval.seed")
+RESUMABLE_FIELDS = ("ppo.total_steps", "gcsl.total_steps", "gcsl.goal_value_fit",
+                    "checkpoint_every", "eval.num_envs", "eval.seed")
 """Settings that may change on resume: they do not change the result so far (the run
 is extended or shortened; a linear/cosine learning-rate schedule is stretched from the
-current update on). The 𝒱 regression (``goal_value.*``) runs after PPO and may change
-too."""
+current update on; GCSL's ``goal_value_fit`` acts after training). The sections fitted
+after training (`AFTER_TRAINING`) may change too."""
 
 
 class TrainingDivergedError(RuntimeError):
@@ -373,7 +387,7 @@ def _acting_setup(env_name: str, cfg: C.TrainConfig) -> Any:
                                 trained_temperature=cfg.env.primitive_temperature, **split)
 
 
-AFTER_TRAINING = ("goal_value.", "next_labels.")
+AFTER_TRAINING = ("goal_value.", "next_labels.", "env.value_config.")
 """Config sections fitted after the agent's updates: free to change on resume (and absent
 from training states saved before the label model existed)."""
 
@@ -391,8 +405,8 @@ def check_resumable(saved: dict[str, Any], now: dict[str, Any], path: Any) -> No
         raise ck.CheckpointMismatchError(
             f"{path}: cannot resume with other settings: "
             + "; ".join(f"{k} was {a.get(k)!r}, now {b.get(k)!r}" for k in changed)
-            + f" (only {', '.join(RESUMABLE_FIELDS)}, goal_value.* and next_labels.* may "
-            f"change)")
+            + f" (only {', '.join(RESUMABLE_FIELDS)} and "
+            f"{', '.join(p + '*' for p in AFTER_TRAINING)} may change)")
 
 
 def run_goal_value(env_resample: Any, trainer: Trainer, params: dict[str, Any],
@@ -402,7 +416,7 @@ def run_goal_value(env_resample: Any, trainer: Trainer, params: dict[str, Any],
     Returns:
         ``(goal_value_params, log)``.
     """
-    nets, act_name = trainer.nets, cfg.ppo.activation
+    nets, act_name = trainer.nets, C.learner(cfg).activation
     goal_vectors = env_resample.goal_vectors
 
     def act_fn(p, rng, obs):
@@ -526,8 +540,11 @@ def train_goal_conditioned(
                             f"ENV argument ({env_name}), not by an override")
     C.validate(cfg)
     check_primitives(cfg.env)
+    # 𝒱 fitted after training: PPO's, GCSL's with goal_value_fit=legs (else Alg. 2's inside
+    # its loop)
+    fits_goal_value = cfg.algorithm == "ppo" or cfg.gcsl.goal_value_fit == "legs"
     try:  # 𝒱's settings and a label model's features: say so before training
-        if cfg.algorithm == "ppo":  # (GCSL regresses Alg. 2's 𝒱 inside its loop)
+        if fits_goal_value:
             check_goal_value_config(cfg.goal_value)
         next_labels.model_sensors(env_name, cfg.next_labels)
     except ValueError as e:
@@ -539,6 +556,11 @@ def train_goal_conditioned(
         V.check_writable_dir("--logdir", logdir)
         progress_fn = _both(progress_fn, tensorboard_logger(logdir))
     env = build_env(cfg.env)  # the env the agent acts in: sanity evaluation, metadata
+    if fits_goal_value:  # what 𝒱's input needs of the env (e.g. places), before training
+        try:
+            check_goal_value_config(cfg.goal_value, env)
+        except ValueError as e:
+            raise V.ConfigError(str(e)) from e
     if cfg.algorithm == "gcsl":
         env_resample = build_env(cfg.env, on_reach="resample")  # also 𝒱's sanity check
         trainer, ts, log = run_gcsl(learner_env(cfg.env, env_resample, "resample"), cfg,
@@ -551,19 +573,23 @@ def train_goal_conditioned(
         how = ("goal-conditioned supervised learning with the goal graph (Alg. 2): hindsight-"
                "relabelled maximum likelihood for the policy, hindsight returns for V and Q, "
                "and the goal-value function regressed with it (Eq. 5)")
+        if cfg.gcsl.goal_value_fit == "legs":
+            params["goal_value"], gv_log = run_goal_value(
+                acting_resample_env(cfg, values=True), trainer, ts.params, cfg, progress)
+            timing.update(goal_value_wall_time_s=round(gv_log["wall_time_s"], 1),
+                          goal_value_losses=gv_log["losses"])
+            how += ("; the agent ships instead a goal-value function fitted after training "
+                    "on the returns of the legs it drives (gcsl.goal_value_fit=legs)")
     else:
         trainer, ts, log = run_ppo(learner_env(cfg.env, env), cfg, state_path, resume,
                                    progress, stop_after, progress_fn=progress_fn,
                                    max_seconds=max_seconds)
         if log["updates"] < cfg.ppo.num_updates and "stopped" not in log:
             return ck.paths(state_path)[0]
-        # 𝒱 data at the temperature the agent acts with (the spec's, or the trained one), since
-        # 𝒱 predicts the agent's returns, not the training policy's.
-        acting = envs_mjx.spec(env_name).agent.acting_temperature(
-            cfg.env.primitive_temperature)
-        env_resample = build_env(dataclasses.replace(cfg.env, primitive_temperature=acting)
-                                 if cfg.env.primitives else cfg.env, on_reach="resample")
-        gv_params, gv_log = run_goal_value(env_resample, trainer, ts.params, cfg, progress)
+        env_resample = acting_resample_env(cfg)  # also 𝒱's sanity check
+        gv_params, gv_log = run_goal_value(acting_resample_env(cfg, values=True)
+                                           if cfg.env.value_config else env_resample,
+                                           trainer, ts.params, cfg, progress)
         params = {"policy": ts.params["policy"], "value": ts.params["value"],
                   "q": ts.params["q"], "goal_value": gv_params}
         timing = {"ppo_wall_time_s": round(log["wall_time_s"], 1),
@@ -581,7 +607,7 @@ def train_goal_conditioned(
                 sensors=next_labels.model_sensors(env_name, cfg.next_labels))
             timing["next_labels"] = {**record, "check_layout_split": "training (fresh walks)"}
             how += ", and the label model of the reach-avoid rule"
-    if cfg.algorithm == "gcsl":  # Alg. 2 regresses the paper's 𝒱 (concatenated input)
+    if not fits_goal_value:  # Alg. 2 regresses the paper's 𝒱 (concatenated input)
         cfg = C.replace(cfg, **{"goal_value.input": "concat", "goal_value.head": "sigmoid",
                                 "goal_value.first_step": "critic"})
     evaluation = evaluate_goal_reaching(env, trainer.nets, params, cfg)
