@@ -118,9 +118,10 @@ def test_config_lists_every_key_set_accepts_with_its_doc(preset, capsys):
     shown = {line.split(" = ")[0]: line for line in out.splitlines()
              if " = " in line and not line.startswith(("#", " "))}
     expected = ({k for k in _leaves(cfg)
-                 if k not in ("env.name", "env.config", "env.train_config")}
+                 if k not in ("env.name", "env.config", "env.train_config",
+                              "env.value_config")}
                 | {f"env.{section}.{k}" for k in C.env_config_fields(cfg.env.name)
-                   for section in ("config", "train_config")})
+                   for section in ("config", "train_config", "value_config")})
     assert set(shown) == expected
     lines = out.splitlines()
     for s in C.settings(cfg):
@@ -135,7 +136,7 @@ def test_config_lists_every_key_set_accepts_with_its_doc(preset, capsys):
         assert value == format_value(s.value)
         # what is printed is what --set reads back
         assert C.apply_overrides(cfg, [f"{s.key}={value}"]) == cfg or s.key.startswith(
-            ("env.config.", "env.train_config."))
+            ("env.config.", "env.train_config.", "env.value_config."))
     assert "[default 0.0003]" in out or preset != "letters"
 
 
