@@ -139,6 +139,7 @@ def test_resume_may_extend_the_run_but_names_fields_that_change_the_result(tmp_p
     ("goal_value.reach_within=-1", "goal_value.reach_within = -1: must be >= 0"),
     ("goal_value.query=any goal_value.target=return", "target='return' needs query='leg'"),
     ("env.value_config.nope=1", "env.value_config.nope: letters has no such setting"),
+    ("env.value_config.grid_size=-2", "env.value_config: "),
     ("algorithm=gcsl gcsl.goal_value_fit=both", "gcsl.goal_value_fit = 'both': must be one of"),
     ("algorithm=gcsl gcsl.horizon=75 gcsl.goal_value_fit=legs "
      "goal_value.init_from_critic=false goal_value.loss=bce goal_value.head=linear",

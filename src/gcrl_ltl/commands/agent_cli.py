@@ -176,7 +176,8 @@ def _check_overrides(env: str, preset: str | None, overrides: list[str]) -> None
             raise CommandError(f"--set {key}: no such setting{hint} ('gcrl-ltl config "
                                f"{preset or env}' lists them)")
         try:
-            if key.startswith("env.config."):  # typed like the env's own default
+            if key.startswith(("env.config.", "env.train_config.", "env.value_config.")):
+                # typed like the env's own default
                 item = f"{key}={C.parse_value(text, known[key].default)!r}"
             cfg = C.apply_overrides(cfg, [item])
         except (ValueError, TypeError, KeyError) as e:

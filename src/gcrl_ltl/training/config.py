@@ -261,6 +261,12 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         if unknown:
             raise V.ConfigError(f"env.{section}.{unknown[0]}: {cfg.env.name} has no such "
                                 f"setting; known: {', '.join(known)}")
+    config_cls = env_config_class(cfg.env.name)
+    if config_cls is not None and cfg.env.value_config:  # used only after training: check now
+        try:
+            config_cls(**{**cfg.env.config, **cfg.env.value_config})
+        except (TypeError, ValueError) as e:
+            raise V.ConfigError(f"env.value_config: {e}") from None
     return cfg
 
 
