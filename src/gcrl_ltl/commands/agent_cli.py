@@ -89,16 +89,17 @@ def configure_train(parser: argparse.ArgumentParser) -> Handler:
     from gcrl_ltl.training.config import presets
 
     by_env = {n: [p for p, e in presets().items() if e == n] for n in envs_mjx.names()}
-    parser.add_argument("env", choices=envs_mjx.names(), metavar="ENV",
-                        help="environment: " + "; ".join(
+    parser.add_argument("env", nargs="?", choices=envs_mjx.names(), metavar="ENV",
+                        help="environment (required): " + "; ".join(
                             f"{n} (presets {', '.join(p)})" for n, p in by_env.items()))
     parser.add_argument("--preset", default=None,
                         help="config preset: " + "; ".join(
                             f"{', '.join(p)} for {n}" for n, p in by_env.items())
                         + " (default: the env's first)")
-    parser.add_argument("--set", dest="overrides", action="append", default=[],
+    parser.add_argument("--set", dest="overrides", action="extend", nargs="+", default=[],
                         metavar="KEY=VALUE",
-                        help="override a config field, e.g. ppo.lr=3e-4 (repeatable); "
+                        help="override config fields, e.g. --set ppo.lr=3e-4 ppo.epochs=4 "
+                             "(several after one --set, or --set repeated); "
                              "'gcrl-ltl config PRESET' lists every key with its default")
     parser.add_argument("--out", default="runs",
                         help="output directory; never checkpoints/ unless named (default: runs)")
@@ -119,6 +120,8 @@ def configure_train(parser: argparse.ArgumentParser) -> Handler:
         from gcrl_ltl.training.checkpoint import CorruptCheckpointError
         from gcrl_ltl.training.train import LINES, TrainingDivergedError, train_goal_conditioned
 
+        if args.env is None:  # optional only to say why it is missing
+            raise CommandError(_missing_env(args.overrides))
         if args.skills:
             return _train_skills(args)
 
@@ -148,6 +151,18 @@ def configure_train(parser: argparse.ArgumentParser) -> Handler:
         return 0
 
     return handler
+
+
+def _missing_env(overrides: list[str]) -> str:
+    """The one line for a ``gcrl-ltl train`` without ENV: ``--set`` takes every word after
+    it, so an ENV written after ``--set`` is read as a setting."""
+    import envs_mjx
+
+    taken = [o for o in overrides if o in envs_mjx.names()]
+    if taken:
+        return (f"ENV {taken[0]!r} was read as a --set item: write it before --set "
+                f"(gcrl-ltl train {taken[0]} --set KEY=VALUE ...)")
+    return "the following arguments are required: ENV"
 
 
 def _check_overrides(env: str, preset: str | None, overrides: list[str]) -> None:
