@@ -30,6 +30,7 @@ Usage:
     python scripts/bench_envs.py --batch 1024 4096 16384 --steps 20
     python scripts/bench_envs.py --batch 1024 --repeats 5 --sort-shuffle
     python scripts/bench_envs.py --batch 4096 --variants
+    python scripts/bench_envs.py --batch 1024 --repeats 15 --steps 50 --reset-breakdown
     python scripts/bench_envs.py --env ant16rooms --batch 1024 4096 --steps 10
     python scripts/bench_envs.py --env ant16rooms --batch 1024 --variants
 """
@@ -43,6 +44,7 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
+from brax.envs.base import State
 from mujoco import mjx
 
 from envs_mjx.ant16rooms import Ant16Rooms, inside_boxes
@@ -172,6 +174,79 @@ def bench_ant_variants(batch: int, steps: int, seed: int, repeats: int) -> dict[
     return _best_rates(loops, actions, steps, repeats)
 
 
+class _FixedLayoutReset(EpisodeWrapper):
+    """ZoneEnv's reset without its random draws: one fixed layout, the observation built."""
+
+    def reset_episode(self, rng: jax.Array) -> State:
+        zones = jnp.stack([jnp.arange(8.0) * 0.3, jnp.zeros(8)], axis=-1)
+        return self.env.reset_to(rng, zones, jnp.zeros(2), jnp.zeros(()))
+
+
+class _ConstantReset(EpisodeWrapper):
+    """Nothing computed for the reset: the select between a constant state and the stepped one."""
+
+    def reset_episode(self, rng: jax.Array) -> State:
+        zero = jnp.zeros((), jnp.float32)
+        zones = jnp.stack([jnp.arange(8.0) * 0.3, jnp.zeros(8)], axis=-1)
+        return State(pipeline_state=self.env._data0, obs=jnp.zeros(self.env.observation_size),
+                     reward=zero, done=zero, metrics={}, info={"zones": zones})
+
+
+def bench_reset_breakdown(batch: int, steps: int, episode_length: int, seed: int,
+                          repeats: int) -> dict[str, np.ndarray]:
+    """ZoneEnv's auto-reset taken apart: env steps/s per round of the env alone, with the
+    reset (layout draws + observation + select), with a fixed layout (observation +
+    select), and with a constant reset state (the select alone), next to the bare physics."""
+    env = ZoneEnv()
+    keys = jax.random.split(jax.random.PRNGKey(seed), batch)
+    actions = jax.random.uniform(jax.random.PRNGKey(seed + 1), (batch, env.action_size),
+                                 jnp.float32, -1.0, 1.0)
+    states = jax.jit(jax.vmap(env.reset))(keys)
+    zero = jnp.zeros(batch, jnp.int32)
+
+    def with_labels(e):
+        def step(carry, a):
+            s, count = carry
+            s = e.step(s, a)
+            return s, count + env.labels(s).sum()
+        return step
+
+    loops = {"bare": (jax.vmap(_bare_step(env.mjx_model, env.config.n_substeps)),
+                      states.pipeline_state),
+             "env": (jax.vmap(with_labels(env)), (states, zero))}
+    for name, cls in [("env+reset", EpisodeWrapper), ("reset, fixed layout", _FixedLayoutReset),
+                      ("reset, select only", _ConstantReset)]:
+        wrapped = cls(env, episode_length)
+        loops[name] = (jax.vmap(with_labels(wrapped)),
+                       (jax.jit(jax.vmap(wrapped.reset))(keys), zero))
+    return _round_rates(loops, actions, steps, repeats)
+
+
+def time_draws(batch: int, steps: int, seed: int, repeats: int) -> dict[str, float]:
+    """Nanoseconds per env of ZoneEnv's reset, its layout draw and single JAX random calls,
+    each vmapped over ``batch`` keys in a jitted ``steps``-long scan (best of ``repeats``)."""
+    env = ZoneEnv()
+    keys = jax.random.split(jax.random.PRNGKey(seed), batch)
+    calls = {"env.reset": env.reset, "env.sample_layout": env.sample_layout,
+             "jax.random.split(key, 5)": lambda k: jax.random.split(k, 5),
+             "jax.random.uniform(key, (9, 2))": lambda k: jax.random.uniform(k, (9, 2)),
+             "jax.random.bits(key, (29,))": lambda k: jax.random.bits(k, (29,))}
+    out = {}
+    for name, fn in calls.items():
+        def body(k, _, fn=fn):
+            total = sum(jnp.sum(x.astype(jnp.float32)) for x in jax.tree.leaves(jax.vmap(fn)(k)))
+            return k + (total > 1e30).astype(k.dtype), None  # keeps the draws alive
+        run = jax.jit(lambda k, body=body: jax.lax.scan(body, k, None, length=steps)[0])
+        jax.block_until_ready(run(keys))
+        best = np.inf
+        for _ in range(repeats):
+            start = time.perf_counter()
+            jax.block_until_ready(run(keys))
+            best = min(best, time.perf_counter() - start)
+        out[name] = best / steps / batch * 1e9
+    return out
+
+
 def make_env(name: str):
     """The benchmarked env: `zones` (ZoneEnv) or `ant16rooms` (Ant16Rooms)."""
     return {"zones": ZoneEnv, "ant16rooms": Ant16Rooms}[name]()
@@ -238,6 +313,9 @@ def main() -> None:
                         help="also env+reset with the zone shuffle as jax.random.permutation")
     parser.add_argument("--variants", action="store_true",
                         help="bare physics of the alternative MJX settings instead")
+    parser.add_argument("--reset-breakdown", action="store_true",
+                        help="ZoneEnv: the auto-reset's cost taken apart (layout draws, "
+                             "observation, select; ns per env of the random draws) instead")
     args = parser.parse_args()
     if min(*args.batch, args.steps, args.episode_length, args.repeats) < 1:
         parser.error("--batch, --steps, --episode-length and --repeats must be positive")
@@ -252,6 +330,20 @@ def main() -> None:
         print(f"Ant16Rooms: {c.n_substeps} x {c.timestep} s physics steps, {c.solver} "
               f"{c.iterations} it / {c.ls_iterations} ls, maze {c.maze}, colliders "
               f"{c.colliders}, max_geom_pairs {c.max_geom_pairs}, wall condim {c.wall_condim}")
+    if args.reset_breakdown:
+        if args.env != "zones":
+            parser.error("--reset-breakdown is for --env zones")
+        print("env steps/s (best round) and x bare: median [quartiles] of the rounds' paired "
+              "ratios")
+        for batch in args.batch:
+            rounds = bench_reset_breakdown(batch, args.steps, args.episode_length, args.seed,
+                                           args.repeats)
+            for name, r in rounds.items():
+                print("batch {:>6}  {:<22} {:>9.0f}  {:.2f} [{:.2f}-{:.2f}]".format(
+                    batch, name, r.max(), *paired_ratio(r, rounds["bare"])), flush=True)
+            for name, ns in time_draws(batch, args.steps, args.seed, args.repeats).items():
+                print(f"batch {batch:>6}  {name:<32} {ns:>7.0f} ns per env", flush=True)
+        return
     variants = bench_variants if args.env == "zones" else bench_ant_variants
     if args.variants:
         for batch in args.batch:
