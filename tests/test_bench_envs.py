@@ -9,6 +9,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 import bench_envs as bench  # noqa: E402
+
 from envs_mjx.zones import ZoneEnv  # noqa: E402
 from gcrl_ltl.rl.wrappers import EpisodeWrapper  # noqa: E402
 
