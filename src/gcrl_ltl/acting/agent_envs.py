@@ -96,7 +96,8 @@ def drawing(spec: EnvSpec) -> Callable[..., str]:
 
 def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: float,
               timeout: int, primitives: str | None = None,
-              trained_temperature: float = 1.0, **overrides: Any) -> AgentEnv:
+              trained_temperature: float = 1.0, primitives_near: str | Path | None = None,
+              **overrides: Any) -> AgentEnv:
     """The agent's view of environment ``name`` (settings from its spec).
 
     Args:
@@ -105,6 +106,8 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
         gamma: discount of the reported return (the checkpoint's training γ).
         timeout: default episode length (the checkpoint's).
         primitives: primitive-skill checkpoint (name or path) the agent acts through.
+        primitives_near: folder where a primitives *name* is looked up first
+            (:func:`resolve`; the agent checkpoint's own folder).
         trained_temperature: the primitives' action scale in training (the checkpoint's),
             which the agent acts with where its spec names none
             (``AgentSettings.acting_temperature``).
@@ -121,7 +124,8 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
         from gcrl_ltl.training.primitives import PrimitiveActionEnv
 
         env = PrimitiveActionEnv.from_checkpoint(
-            base, resolve(primitives), settings.acting_temperature(float(trained_temperature)))
+            base, resolve(primitives, primitives_near),
+            settings.acting_temperature(float(trained_temperature)))
     else:
         env = base
     combines = bool(primitives) and settings.combine_when_avoiding
@@ -157,17 +161,24 @@ def _acting(env: Any, combine: bool) -> Callable[[Any, Decision], Any]:
     return act
 
 
-def resolve(name_or_path: str) -> Path:
-    """A shipped checkpoint name (``letters``) or a path, to the ``.npz`` path."""
+def resolve(name_or_path: str, near: str | Path | None = None) -> Path:
+    """A checkpoint name (``letters``) or a path, to the ``.npz`` path.
+
+    A path is taken as it is; a name is looked up in ``near`` first (the folder of the
+    checkpoint that names it, e.g. the primitives an agent was trained over, which
+    ``gcrl-ltl train ENV --skills`` writes next to it), then among the shipped ones.
+    """
     p = Path(name_or_path)
-    candidates = [p, p.with_suffix(".npz"), CHECKPOINT_DIR / f"{name_or_path}.npz"]
+    local = [Path(near) / f"{name_or_path}.npz"] if near is not None and p.name == str(p) else []
+    candidates = [p, p.with_suffix(".npz"), *local, CHECKPOINT_DIR / f"{name_or_path}.npz"]
     for c in candidates:
         if c.suffix == ".npz" and c.exists():
             return c
     shipped = sorted(x.stem for x in CHECKPOINT_DIR.glob("*.npz")
                      if read_metadata(x).get("kind") == "agent")
+    where = f" in {near}" if local else ""
     raise FileNotFoundError(
-        f"no checkpoint {name_or_path!r}; shipped: {', '.join(shipped) or '(none)'} "
+        f"no checkpoint {name_or_path!r}{where}; shipped: {', '.join(shipped) or '(none)'} "
         f"(in {CHECKPOINT_DIR})")
 
 
@@ -190,7 +201,7 @@ def load(name_or_path: str, **overrides: Any) -> tuple[Checkpoint, AgentEnv]:
                       timeout=int(meta["episode_length"]),
                       primitives=config.get("env", {}).get("primitives"),
                       trained_temperature=config.get("env", {}).get("primitive_temperature", 1.0),
-                      **overrides)
+                      primitives_near=path.parent, **overrides)
     _check_fit(meta, setup.env, path)
     _check_shapes(meta, ckpt.params, path)
     return ckpt, setup

@@ -125,7 +125,7 @@ def configure_train(parser: argparse.ArgumentParser) -> Handler:
         if args.skills:
             return _train_skills(args)
 
-        _check_overrides(args.env, args.preset, args.overrides)
+        _check_overrides(args.env, args.preset, args.overrides, Path(args.out))
         try:
             path = train_goal_conditioned(args.env, args.preset, args.overrides,
                                           Path(args.out), resume=args.resume,
@@ -165,7 +165,8 @@ def _missing_env(overrides: list[str]) -> str:
     return "the following arguments are required: ENV"
 
 
-def _check_overrides(env: str, preset: str | None, overrides: list[str]) -> None:
+def _check_overrides(env: str, preset: str | None, overrides: list[str],
+                     out: Path | None = None) -> None:
     """Each ``--set KEY=VALUE`` must name a key of :func:`gcrl_ltl.training.config.settings` and
     parse as that field's type; the whole configuration must then validate. One line
     naming the item otherwise (checked before the trainer builds anything)."""
@@ -205,7 +206,7 @@ def _check_overrides(env: str, preset: str | None, overrides: list[str]) -> None
     from gcrl_ltl.training.validation import ConfigError
 
     try:  # the skills the agent acts through must exist already
-        check_primitives(cfg.env)
+        check_primitives(cfg.env, out)
     except ConfigError as e:
         raise CommandError(str(e)) from None
 

@@ -42,8 +42,10 @@ from gcrl_ltl.training import validation as V
 from gcrl_ltl.training.sanity import evaluate_goal_reaching, goal_value_sanity
 
 
-def check_primitives(env_cfg: C.EnvConfig) -> None:
-    """The primitive skills the agent acts through (``env.primitives``) must exist already.
+def check_primitives(env_cfg: C.EnvConfig, near: str | Path | None = None) -> None:
+    """The primitive skills the agent acts through (``env.primitives``) must exist already:
+    a path, or a name found in ``near`` (the agent's ``--out``, where ``--skills`` writes
+    them) or among the shipped checkpoints (:func:`gcrl_ltl.acting.agent_envs.resolve`).
 
     Raises:
         ConfigError: one line naming the setting and how to train the skills.
@@ -53,17 +55,19 @@ def check_primitives(env_cfg: C.EnvConfig) -> None:
     from gcrl_ltl.acting.agent_envs import resolve
 
     try:
-        resolve(env_cfg.primitives)
+        resolve(env_cfg.primitives, near)
     except FileNotFoundError as e:
+        out = f" --out {near}" if near is not None else ""
         raise V.ConfigError(f"env.primitives = {env_cfg.primitives!r}: {e}; train them first "
-                            f"with 'gcrl-ltl train {env_cfg.name} --skills'") from None
+                            f"with 'gcrl-ltl train {env_cfg.name} --skills{out}'") from None
 
 
 def build_env(env_cfg: C.EnvConfig, on_reach: str = "terminate", training: bool = False,
-              values: bool = False) -> GoalEnv:
+              values: bool = False, near: str | Path | None = None) -> GoalEnv:
     """The goal-conditioned env of a config (``on_reach="resample"`` for 𝒱 data);
     ``training=True`` adds ``env_cfg.train_config`` (the episodes the learner collects),
-    ``values=True`` ``env_cfg.value_config`` (the episodes 𝒱 is fitted on)."""
+    ``values=True`` ``env_cfg.value_config`` (the episodes 𝒱 is fitted on); ``near``:
+    where a primitives name is looked up first (:func:`check_primitives`)."""
     base = envs_mjx.make(env_cfg.name, **{**env_cfg.config,
                                           **(env_cfg.train_config if training else {}),
                                           **(env_cfg.value_config if values else {})})
@@ -71,14 +75,15 @@ def build_env(env_cfg: C.EnvConfig, on_reach: str = "terminate", training: bool 
         from gcrl_ltl.acting.agent_envs import resolve
         from gcrl_ltl.training.primitives import PrimitiveActionEnv
 
-        base = PrimitiveActionEnv.from_checkpoint(base, resolve(env_cfg.primitives),
+        base = PrimitiveActionEnv.from_checkpoint(base, resolve(env_cfg.primitives, near),
                                                   env_cfg.primitive_temperature)
     return GoalEnv(base, env_cfg.episode_length, goal_dim=env_cfg.goal_dim,
                    goal_seed=env_cfg.goal_seed, on_reach=on_reach,
                    goal_props=env_cfg.goal_props or None, goal_space=env_cfg.goal_space)
 
 
-def acting_resample_env(cfg: C.TrainConfig, values: bool = False) -> GoalEnv:
+def acting_resample_env(cfg: C.TrainConfig, values: bool = False,
+                        near: str | Path | None = None) -> GoalEnv:
     """The resample-mode env of the agent as it acts: its primitives at the temperature it
     acts with (the env spec's, or the trained one), since 𝒱 predicts the agent's returns,
     not the training policy's; ``values=True`` adds ``env.value_config`` (𝒱's data)."""
@@ -86,13 +91,15 @@ def acting_resample_env(cfg: C.TrainConfig, values: bool = False) -> GoalEnv:
         cfg.env.primitive_temperature)
     env_cfg = (dataclasses.replace(cfg.env, primitive_temperature=acting)
                if cfg.env.primitives else cfg.env)
-    return build_env(env_cfg, on_reach="resample", values=values)
+    return build_env(env_cfg, on_reach="resample", values=values, near=near)
 
 
-def learner_env(env_cfg: C.EnvConfig, acting: GoalEnv, on_reach: str = "terminate") -> GoalEnv:
+def learner_env(env_cfg: C.EnvConfig, acting: GoalEnv, on_reach: str = "terminate",
+                near: str | Path | None = None) -> GoalEnv:
     """The env the learner collects in: ``acting`` itself (built by :func:`build_env` with
     the same ``on_reach``) unless ``env_cfg.train_config`` changes it."""
-    return build_env(env_cfg, on_reach, training=True) if env_cfg.train_config else acting
+    return (build_env(env_cfg, on_reach, training=True, near=near) if env_cfg.train_config
+            else acting)
 
 
 LINES = "lines"
@@ -373,7 +380,7 @@ def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def _acting_setup(env_name: str, cfg: C.TrainConfig) -> Any:
+def _acting_setup(env_name: str, cfg: C.TrainConfig, near: str | Path | None = None) -> Any:
     """The agent's env (:func:`gcrl_ltl.acting.agent_envs.agent_env`: its primitives at the
     acting temperature) on the training layouts."""
     from gcrl_ltl.acting import agent_envs
@@ -384,7 +391,8 @@ def _acting_setup(env_name: str, cfg: C.TrainConfig) -> Any:
     return agent_envs.agent_env(env_name, config, gamma=C.learner(cfg).gamma,
                                 timeout=cfg.env.episode_length,
                                 primitives=cfg.env.primitives,
-                                trained_temperature=cfg.env.primitive_temperature, **split)
+                                trained_temperature=cfg.env.primitive_temperature,
+                                primitives_near=near, **split)
 
 
 AFTER_TRAINING = ("goal_value.", "next_labels.", "env.value_config.")
@@ -539,7 +547,9 @@ def train_goal_conditioned(
         raise V.ConfigError(f"env.name = {cfg.env.name!r}: the environment is chosen by the "
                             f"ENV argument ({env_name}), not by an override")
     C.validate(cfg)
-    check_primitives(cfg.env)
+    name = name or env_name
+    out = V.check_writable_dir("--out", out_dir)
+    check_primitives(cfg.env, out)
     # 𝒱 fitted after training: PPO's, GCSL's with goal_value_fit=legs (else Alg. 2's inside
     # its loop)
     fits_goal_value = cfg.algorithm == "ppo" or cfg.gcsl.goal_value_fit == "legs"
@@ -549,21 +559,19 @@ def train_goal_conditioned(
         next_labels.model_sensors(env_name, cfg.next_labels)
     except ValueError as e:
         raise V.ConfigError(str(e)) from e
-    name = name or env_name
-    out = V.check_writable_dir("--out", out_dir)
     state_path = out / f"{name}.train"
     if logdir is not None:
         V.check_writable_dir("--logdir", logdir)
         progress_fn = _both(progress_fn, tensorboard_logger(logdir))
-    env = build_env(cfg.env)  # the env the agent acts in: sanity evaluation, metadata
+    env = build_env(cfg.env, near=out)  # the env the agent acts in: sanity evaluation, metadata
     if fits_goal_value:  # what 𝒱's input needs of the env (e.g. places), before training
         try:
             check_goal_value_config(cfg.goal_value, env)
         except ValueError as e:
             raise V.ConfigError(str(e)) from e
     if cfg.algorithm == "gcsl":
-        env_resample = build_env(cfg.env, on_reach="resample")  # also 𝒱's sanity check
-        trainer, ts, log = run_gcsl(learner_env(cfg.env, env_resample, "resample"), cfg,
+        env_resample = build_env(cfg.env, on_reach="resample", near=out)  # 𝒱's sanity check
+        trainer, ts, log = run_gcsl(learner_env(cfg.env, env_resample, "resample", out), cfg,
                                     state_path, resume, progress, stop_after, progress_fn,
                                     max_seconds)
         if log["updates"] < cfg.gcsl.num_updates and "stopped" not in log:
@@ -575,19 +583,20 @@ def train_goal_conditioned(
                "and the goal-value function regressed with it (Eq. 5)")
         if cfg.gcsl.goal_value_fit == "legs":
             params["goal_value"], gv_log = run_goal_value(
-                acting_resample_env(cfg, values=True), trainer, ts.params, cfg, progress)
+                acting_resample_env(cfg, values=True, near=out), trainer, ts.params, cfg,
+                progress)
             timing.update(goal_value_wall_time_s=round(gv_log["wall_time_s"], 1),
                           goal_value_losses=gv_log["losses"])
             how += ("; the agent ships instead a goal-value function fitted after training "
                     "on the returns of the legs it drives (gcsl.goal_value_fit=legs)")
     else:
-        trainer, ts, log = run_ppo(learner_env(cfg.env, env), cfg, state_path, resume,
+        trainer, ts, log = run_ppo(learner_env(cfg.env, env, near=out), cfg, state_path, resume,
                                    progress, stop_after, progress_fn=progress_fn,
                                    max_seconds=max_seconds)
         if log["updates"] < cfg.ppo.num_updates and "stopped" not in log:
             return ck.paths(state_path)[0]
-        env_resample = acting_resample_env(cfg)  # also 𝒱's sanity check
-        gv_params, gv_log = run_goal_value(acting_resample_env(cfg, values=True)
+        env_resample = acting_resample_env(cfg, near=out)  # also 𝒱's sanity check
+        gv_params, gv_log = run_goal_value(acting_resample_env(cfg, values=True, near=out)
                                            if cfg.env.value_config else env_resample,
                                            trainer, ts.params, cfg, progress)
         params = {"policy": ts.params["policy"], "value": ts.params["value"],
@@ -599,7 +608,7 @@ def train_goal_conditioned(
                "goal-value function on goal-chasing trajectories (Eq. 5)")
         if next_labels.applies(env_name, cfg.env, cfg.next_labels):
             activation = C.learner(cfg).activation
-            acting_env = _acting_setup(env_name, cfg)  # the env the agent acts in
+            acting_env = _acting_setup(env_name, cfg, out)  # the env the agent acts in
             scores = next_labels.agent_scores(params, env.goal_vectors, activation,
                                               acting_env.action_scores)
             params[next_labels.PARAMS_KEY], record = next_labels.fit_next_labels(

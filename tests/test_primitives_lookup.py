@@ -1,0 +1,55 @@
+"""A primitives *name* is looked up next to the checkpoint that names it, then among the
+shipped ones: ``gcrl-ltl train ENV --skills`` writes the skills into ``--out``, and
+``gcrl-ltl train ENV`` and the trained agent then find them there."""
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from gcrl_ltl.acting import agent_envs
+from gcrl_ltl.training import checkpoint as ck
+from gcrl_ltl.training import config as C
+from gcrl_ltl.training.train import check_primitives
+from gcrl_ltl.training.validation import ConfigError
+
+SHIPPED = Path(__file__).resolve().parents[1] / "checkpoints"
+
+
+def _copy(name: str, to: Path, as_name: str) -> None:
+    for suffix in (".npz", ".json"):
+        shutil.copy(SHIPPED / f"{name}{suffix}", to / f"{as_name}{suffix}")
+
+
+def test_a_name_is_found_next_to_the_checkpoint_first(tmp_path):
+    _copy("zone_primitives", tmp_path, "zone_primitives")
+    assert agent_envs.resolve("zone_primitives", tmp_path) == tmp_path / "zone_primitives.npz"
+    assert agent_envs.resolve("zone_primitives") == SHIPPED / "zone_primitives.npz"
+    assert agent_envs.resolve("zone_primitives", tmp_path / "empty") == (
+        SHIPPED / "zone_primitives.npz")  # not there: the shipped one
+    path = str(SHIPPED / "zone_primitives.npz")
+    assert agent_envs.resolve(path, tmp_path) == Path(path)  # a path is a path
+    with pytest.raises(FileNotFoundError, match=f"no checkpoint 'mine' in {tmp_path}; shipped: "):
+        agent_envs.resolve("mine", tmp_path)
+
+
+def test_training_finds_skills_in_its_out_folder_and_says_where_to_train_them(tmp_path):
+    cfg = C.apply_overrides(C.get_preset("zones_cpu", "zones"), ["env.primitives=mine"])
+    with pytest.raises(ConfigError, match=f"'gcrl-ltl train zones --skills --out {tmp_path}'"):
+        check_primitives(cfg.env, tmp_path)
+    _copy("zone_primitives", tmp_path, "mine")
+    check_primitives(cfg.env, tmp_path)
+    with pytest.raises(ConfigError, match="no checkpoint 'mine'"):
+        check_primitives(cfg.env)
+
+
+def test_an_agent_acts_through_the_primitives_next_to_it(tmp_path):
+    agent = ck.load_checkpoint(SHIPPED / "zones.npz")
+    meta = dict(agent.metadata)
+    meta["config"] = {**meta["config"], "env": {**meta["config"]["env"], "primitives": "mine"}}
+    ck.save_checkpoint(tmp_path / "agent", agent.params, meta, goal_vectors=agent.goal_vectors)
+    with pytest.raises(FileNotFoundError, match="no checkpoint 'mine'"):
+        agent_envs.load(str(tmp_path / "agent.npz"))
+    _copy("zone_primitives", tmp_path, "mine")
+    _, setup = agent_envs.load(str(tmp_path / "agent.npz"))
+    assert setup.env.primitive_params is not None
