@@ -104,6 +104,16 @@ def _bare_step(model: mjx.Model, n_substeps: int):
     return step
 
 
+def _with_labels(env, stepper):
+    """A scan step of ``stepper.step`` (the env or a wrapper of it) that also evaluates the
+    env's labels, as every consumer of the env does; carry ``(state, label count)``."""
+    def step(carry, a):
+        s, count = carry
+        s = stepper.step(s, a)
+        return s, count + env.labels(s).sum()
+    return step
+
+
 def _variant_mjcf(env: ZoneEnv, walls: str, solver: str) -> str:
     """ZoneEnv's MJCF with the walls as joint limits (`limits`) or box contacts (`boxes`)."""
     xml = env.mjcf().replace("<option ", f'<option solver="{solver}" ')
@@ -204,20 +214,13 @@ def bench_reset_breakdown(batch: int, steps: int, episode_length: int, seed: int
     states = jax.jit(jax.vmap(env.reset))(keys)
     zero = jnp.zeros(batch, jnp.int32)
 
-    def with_labels(e):
-        def step(carry, a):
-            s, count = carry
-            s = e.step(s, a)
-            return s, count + env.labels(s).sum()
-        return step
-
     loops = {"bare": (jax.vmap(_bare_step(env.mjx_model, env.config.n_substeps)),
                       states.pipeline_state),
-             "env": (jax.vmap(with_labels(env)), (states, zero))}
+             "env": (jax.vmap(_with_labels(env, env)), (states, zero))}
     for name, cls in [("env+reset", EpisodeWrapper), ("reset, fixed layout", _FixedLayoutReset),
                       ("reset, select only", _ConstantReset)]:
         wrapped = cls(env, episode_length)
-        loops[name] = (jax.vmap(with_labels(wrapped)),
+        loops[name] = (jax.vmap(_with_labels(env, wrapped)),
                        (jax.jit(jax.vmap(wrapped.reset))(keys), zero))
     return _round_rates(loops, actions, steps, repeats)
 
@@ -275,13 +278,6 @@ def bench(batch: int, steps: int, episode_length: int, seed: int, repeats: int,
     keys = jax.random.split(key_reset, batch)
     actions = jax.random.uniform(key_act, (batch, env.action_size), jnp.float32, -1.0, 1.0)
 
-    def with_labels(e):
-        def step(carry, a):
-            s, count = carry
-            s = e.step(s, a)
-            return s, count + env.labels(s).sum()
-        return step
-
     wrapped = EpisodeWrapper(env, episode_length)
     if env_name == "ant16rooms":
         states = ant_starts(env, batch, seed)
@@ -292,12 +288,12 @@ def bench(batch: int, steps: int, episode_length: int, seed: int, repeats: int,
     zero = jnp.zeros(batch, jnp.int32)
     loops = {
         "bare": (jax.vmap(_bare_step(model, env.config.n_substeps)), states.pipeline_state),
-        "env": (jax.vmap(with_labels(env)), (states, zero)),
-        "env+reset": (jax.vmap(with_labels(wrapped)), (wstates, zero)),
+        "env": (jax.vmap(_with_labels(env, env)), (states, zero)),
+        "env+reset": (jax.vmap(_with_labels(env, wrapped)), (wstates, zero)),
     }
     if sort_shuffle and env_name == "zones":
-        loops["env+reset (sort)"] = (_traced_with_sort_shuffle(jax.vmap(with_labels(wrapped))),
-                                     (wstates, zero))
+        loops["env+reset (sort)"] = (
+            _traced_with_sort_shuffle(jax.vmap(_with_labels(env, wrapped))), (wstates, zero))
     return _round_rates(loops, actions, steps, repeats)
 
 

@@ -147,7 +147,8 @@ def test_resume_may_extend_the_run_but_names_fields_that_change_the_result(tmp_p
     ("goal_value.hidden=12", r"goal_value.hidden = \(12,\) must be the critic's "
      r"ppo.value_hidden = \(128, 128\)"),
     ("env.primitives=no_such_skills",
-     "env.primitives = 'no_such_skills': no checkpoint .*'gcrl-ltl train letters --skills --out .*'"),
+     "env.primitives = 'no_such_skills': no checkpoint .*"
+     "'gcrl-ltl train letters --skills --out .*'"),
 ])
 def test_bad_settings_are_refused_before_training(tmp_path, override, message):
     from gcrl_ltl.training.validation import ConfigError
