@@ -147,6 +147,9 @@ def test_printing_style() -> None:
     assert str(parse("a & (b & c)")) == "a & (b & c)"
     assert str(parse("(a U b) U c")) == "(a U b) U c"
     assert str(parse("a | b & c")) == "a | (b & c)"
+    # a word after F, G or X is spaced off (Spot's "Fa" for one letter)
+    assert str(parse("F room_0_1 & G(X true)")) == "F room_0_1 & GX true"
+    assert str(parse("XX room_0_1")) == "XX room_0_1"
 
 
 # ------------------------------------------------------------- semantics ----

@@ -284,7 +284,12 @@ def _to_string(f: Formula) -> str:
         arg = _to_string(f.arg)
         if isinstance(f.arg, Binary):
             arg = f"({arg})"
-        return UNARY_SYMBOL[type(f)] + arg
+        symbol = UNARY_SYMBOL[type(f)]
+        # Spot's "Fa", but "F room_0_1" and "F true": a word after F, G or X reads as one
+        # name to a person (the parser splits it either way)
+        word = isinstance(f.arg, (TrueF, FalseF)) or (
+            isinstance(f.arg, Prop) and len(f.arg.name) > 1 and arg[0] != '"')
+        return f"{symbol} {arg}" if symbol.isalpha() and word else symbol + arg
     if isinstance(f, Binary):
         left, right = _child(f, f.left, True), _child(f, f.right, False)
         return f"{left} {BINARY_SYMBOL[type(f)]} {right}"
