@@ -95,6 +95,8 @@ TABLE = [
      "cannot resume with other settings: ppo.lr was 0.001, now 0.002"),
     # unwritable outputs, found before anything runs
     (["run", "letters", "F a", "--plot", "{file}/x.png"], 2, "--plot = "),
+    (["run", "letters", "F a", "--plot", "{tmp}/x.txt"], 2,
+     "a picture is written as .png, .pdf, .svg, by its extension"),
     (["train", "letters", "--out", "{file}/runs"], 2, "--out = "),
     # tasks decided by the initial state
     (["run", "letters", "G a"], 2, "violated by the initial state"),

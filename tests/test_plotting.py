@@ -73,3 +73,13 @@ def test_grid_frames_each_episode_by_its_outcome(tmp_path, outcomes):
 def test_grid_refuses_nothing(tmp_path):
     with pytest.raises(ValueError, match="no episodes"):
         plotting.plot_grid(plotting.draw_letters, [], tmp_path / "g.png")
+
+
+@pytest.mark.parametrize("ext, magic", [("png", b"\x89PNG"), ("pdf", b"%PDF"), ("svg", b"<?xml")])
+def test_the_picture_format_follows_the_extension(tmp_path, ext, magic):
+    cells = np.array([(0, 0), (0, 1)])
+    path = tmp_path / f"grid.{ext}"
+    plotting.plot_grid(plotting.draw_letters, [plotting.Panel(LETTERS, cells, "e", True)], path)
+    assert path.read_bytes().startswith(magic)
+    with pytest.raises(ValueError, match="written as .png, .pdf, .svg"):
+        plotting.picture_format(tmp_path / "grid.txt")

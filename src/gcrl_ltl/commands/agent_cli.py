@@ -291,9 +291,10 @@ def configure_run(parser: argparse.ArgumentParser) -> Handler:
                         help="episodes, run in batches of bounded memory (default: 1)")
     parser.add_argument("--timeout", type=integer(1, MAX_TIMEOUT),
                         help="env steps per episode (default: the agent's)")
-    parser.add_argument("--plot", metavar="PNG",
-                        help="draw the episode's path (direction of travel, outcome); with "
-                             f"several episodes a grid of the first {_PLOT_MAX}")
+    parser.add_argument("--plot", metavar="FILE",
+                        help="draw the episode's path (direction of travel, outcome) into a "
+                             f".png, .pdf or .svg; with several episodes a grid of the first "
+                             f"{_PLOT_MAX}")
     parser.add_argument("--video", metavar="FILE",
                         help="video of the first episode, .mp4 (needs the 'video' extra) or "
                              ".gif: MuJoCo's renderer (headless: MUJOCO_GL=egl, the "
@@ -306,7 +307,7 @@ def configure_run(parser: argparse.ArgumentParser) -> Handler:
 
     def handler(args: argparse.Namespace) -> int:
         if args.plot:
-            _writable("--plot", args.plot)
+            _check_plot(args.plot)
         if args.video:
             _check_video(args.video)
         agent = _load_agent(args.agent)
@@ -366,6 +367,17 @@ def _plot(agent, result, path: str, formula: str) -> str:
         return draw(panels[0].layout, panels[0].positions, path,
                     f"{formula}\n{panels[0].caption}")
     return plotting.plot_grid(draw, panels, path, f"{formula}   (paths until success)")
+
+
+def _check_plot(path: str) -> None:
+    """Refuses a bad ``--plot`` file before anything runs (one line, exit 2)."""
+    from gcrl_ltl.rendering.plotting import picture_format
+
+    _writable("--plot", path)
+    try:
+        picture_format(path)
+    except ValueError as e:
+        raise CommandError(f"--plot {e}") from None
 
 
 def _check_video(path: str) -> None:

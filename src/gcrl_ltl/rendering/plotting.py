@@ -117,11 +117,30 @@ def _arrow_segments(moving: np.ndarray, count: int) -> list[int]:
     return sorted({int(idx[int(round(p))]) for p in picks})
 
 
+PICTURE_FORMATS = ("png", "pdf", "svg")
+"""What ``--plot`` writes, chosen by the file's extension."""
+
+
+def picture_format(path: str | os.PathLike) -> str:
+    """The format of a picture path by its extension (:data:`PICTURE_FORMATS`).
+
+    Raises:
+        ValueError: another extension (one line naming the accepted ones).
+    """
+    ext = os.path.splitext(os.fspath(path))[1].lower().lstrip(".")
+    if ext not in PICTURE_FORMATS:
+        raise ValueError(f"{os.fspath(path)!r}: a picture is written as "
+                         f"{', '.join('.' + f for f in PICTURE_FORMATS)}, by its extension")
+    return ext
+
+
 def save(fig: Figure, path: str | os.PathLike, dpi: int = 120) -> str:
-    """Writes the figure as PNG (creating the folder) and returns the path."""
+    """Writes the figure in the format of its extension (:func:`picture_format`; creating
+    the folder) and returns the path."""
     path = os.fspath(path)
+    fmt = picture_format(path)
     os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-    fig.savefig(path, dpi=dpi, bbox_inches="tight", format="png")
+    fig.savefig(path, dpi=dpi, bbox_inches="tight", format=fmt)
     return path
 
 
