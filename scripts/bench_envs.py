@@ -184,12 +184,16 @@ def bench_ant_variants(batch: int, steps: int, seed: int, repeats: int) -> dict[
     return _best_rates(loops, actions, steps, repeats)
 
 
+def _fixed_zones() -> jax.Array:
+    """float32[8, 2]: one layout of the stand-in resets (zones in a row, 0.3 apart)."""
+    return jnp.stack([jnp.arange(8.0) * 0.3, jnp.zeros(8)], axis=-1)
+
+
 class _FixedLayoutReset(EpisodeWrapper):
     """ZoneEnv's reset without its random draws: one fixed layout, the observation built."""
 
     def reset_episode(self, rng: jax.Array) -> State:
-        zones = jnp.stack([jnp.arange(8.0) * 0.3, jnp.zeros(8)], axis=-1)
-        return self.env.reset_to(rng, zones, jnp.zeros(2), jnp.zeros(()))
+        return self.env.reset_to(rng, _fixed_zones(), jnp.zeros(2), jnp.zeros(()))
 
 
 class _ConstantReset(EpisodeWrapper):
@@ -197,9 +201,8 @@ class _ConstantReset(EpisodeWrapper):
 
     def reset_episode(self, rng: jax.Array) -> State:
         zero = jnp.zeros((), jnp.float32)
-        zones = jnp.stack([jnp.arange(8.0) * 0.3, jnp.zeros(8)], axis=-1)
         return State(pipeline_state=self.env._data0, obs=jnp.zeros(self.env.observation_size),
-                     reward=zero, done=zero, metrics={}, info={"zones": zones})
+                     reward=zero, done=zero, metrics={}, info={"zones": _fixed_zones()})
 
 
 def bench_reset_breakdown(batch: int, steps: int, episode_length: int, seed: int,
@@ -236,15 +239,14 @@ def time_draws(batch: int, steps: int, seed: int, repeats: int) -> dict[str, flo
              "jax.random.bits(key, (29,))": lambda k: jax.random.bits(k, (29,))}
     out = {}
     for name, fn in calls.items():
-        def body(k, _, fn=fn):
+        def draw(k, _, fn=fn):
             total = sum(jnp.sum(x.astype(jnp.float32)) for x in jax.tree.leaves(jax.vmap(fn)(k)))
-            return k + (total > 1e30).astype(k.dtype), None  # keeps the draws alive
-        run = jax.jit(lambda k, body=body: jax.lax.scan(body, k, None, length=steps)[0])
-        jax.block_until_ready(run(keys))
+            return k + (total > 1e30).astype(k.dtype)  # keeps the draws alive
+        run = _compile_scan(draw, keys, None, steps)
         best = np.inf
         for _ in range(repeats):
             start = time.perf_counter()
-            jax.block_until_ready(run(keys))
+            run()
             best = min(best, time.perf_counter() - start)
         out[name] = best / steps / batch * 1e9
     return out
