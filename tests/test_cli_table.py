@@ -97,6 +97,8 @@ TABLE = [
     (["run", "letters", "F a", "--plot", "{file}/x.png"], 2, "--plot = "),
     (["run", "letters", "F a", "--plot", "{tmp}/x.txt"], 2,
      "a picture is written as .png, .pdf, .svg, by its extension"),
+    (["run", "letters", "F a", "--plot", ""], 2, "--plot = "),
+    (["run", "letters", "F a", "--video", ""], 2, "--video = "),
     (["train", "letters", "--out", "{file}/runs"], 2, "--out = "),
     # tasks decided by the initial state
     (["run", "letters", "G a"], 2, "violated by the initial state"),

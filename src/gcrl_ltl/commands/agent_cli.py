@@ -306,9 +306,9 @@ def configure_run(parser: argparse.ArgumentParser) -> Handler:
     _common_run_args(parser)
 
     def handler(args: argparse.Namespace) -> int:
-        if args.plot:
+        if args.plot is not None:  # '' too: refused, not ignored
             _check_plot(args.plot)
-        if args.video:
+        if args.video is not None:
             _check_video(args.video)
         agent = _load_agent(args.agent)
         try:
