@@ -40,6 +40,9 @@ from __future__ import annotations
 import argparse
 import time
 
+# isort: off
+import envs_mjx  # noqa: F401  (first: its import hook keeps MJX's Warp probe off stdout)
+# isort: on
 import jax
 import jax.numpy as jnp
 import mujoco
