@@ -1,6 +1,6 @@
 """Throughput of an MJX environment next to the bare MJX physics of the same model.
 
-For each batch size, three loops run in the same process, each a jitted
+For each batch size, four loops run in the same process, each a jitted
 `lax.scan` of `--steps` env steps over `jax.vmap`ped instances, with one fixed
 random action per instance:
 
@@ -8,9 +8,13 @@ random action per instance:
   alone);
 * `env`: the env's `step` (ZoneEnv: physics + wall clamp + sensors + lidar;
   Ant16Rooms: physics + health and NaN checks + observation) and `labels`;
-* `env+reset`: the same inside `gcrl_ltl.rl.wrappers.EpisodeWrapper`, which
-  computes a fresh reset (layout, observation) every step and selects it on
-  `done` (with `--episode-length` steps per episode);
+* `env+reset`: the same inside `gcrl_ltl.rl.wrappers.EpisodeWrapper`, stepped
+  as the trainers step it (`EpisodeWrapper.batch_step`: a fresh reset, layout and
+  observation, is computed for the episodes that end, up to an eighth of the
+  batch per step), with `--episode-length` steps per episode, the episodes
+  started at random points of it;
+* `env+reset, every env`: the same with `jax.vmap(EpisodeWrapper.step)`, which
+  computes a reset for every env every step and selects it on `done`;
 * with `--sort-shuffle` (ZoneEnv), also `env+reset (sort)`: the reset shuffling the
   zones with `jax.random.permutation`'s batched sort, as before
   `envs_mjx.zones.permutation` (the same layouts).
@@ -52,7 +56,7 @@ from mujoco import mjx
 
 from envs_mjx.ant16rooms import Ant16Rooms, inside_boxes
 from envs_mjx.zones import ZoneEnv
-from gcrl_ltl.rl.wrappers import EpisodeWrapper
+from gcrl_ltl.rl.wrappers import STEPS, EpisodeWrapper
 
 REPEATS = 3
 """Default timed rounds (`--repeats`); each round times every loop once
@@ -115,6 +119,23 @@ def _with_labels(env, stepper):
         s = stepper.step(s, a)
         return s, count + env.labels(s).sum()
     return step
+
+
+def _batched_with_labels(env, batch_step):
+    """`_with_labels` for a batched step ``(State[B], actions[B, A]) -> State[B]``."""
+    def step(carry, a):
+        s, count = carry
+        s = batch_step(s, a)
+        return s, count + jax.vmap(env.labels)(s).sum(-1)
+    return step
+
+
+def _desynchronised(states: State, episode_length: int, seed: int) -> State:
+    """Wrapped states whose episodes are at random points of ``episode_length``, so that
+    some end during the timed steps (as in training, where episodes end at any step)."""
+    steps = jax.random.randint(jax.random.PRNGKey(seed + 2), states.done.shape, 0,
+                               episode_length)
+    return states.replace(info={**states.info, STEPS: steps.astype(jnp.int32)})
 
 
 def _variant_mjcf(env: ZoneEnv, walls: str, solver: str) -> str:
@@ -226,8 +247,10 @@ def bench_reset_breakdown(batch: int, steps: int, episode_length: int, seed: int
     for name, cls in [("env+reset", EpisodeWrapper), ("reset, fixed layout", _FixedLayoutReset),
                       ("reset, select only", _ConstantReset)]:
         wrapped = cls(env, episode_length)
-        loops[name] = (jax.vmap(_with_labels(env, wrapped)),
-                       (jax.jit(jax.vmap(wrapped.reset))(keys), zero))
+        start = _desynchronised(jax.jit(jax.vmap(wrapped.reset))(keys), episode_length, seed)
+        loops[name + ", every env"] = (jax.vmap(_with_labels(env, wrapped)), (start, zero))
+        if cls is EpisodeWrapper:
+            loops[name] = (_batched_with_labels(env, wrapped.batch_step), (start, zero))
     return _round_rates(loops, actions, steps, repeats)
 
 
@@ -275,7 +298,7 @@ def _traced_with_sort_shuffle(step_fn):
 
 def bench(batch: int, steps: int, episode_length: int, seed: int, repeats: int,
           env_name: str = "zones", sort_shuffle: bool = False) -> dict[str, np.ndarray]:
-    """Env steps/s of the three loops (four with ``sort_shuffle``) at one batch size, per
+    """Env steps/s of the four loops (five with ``sort_shuffle``) at one batch size, per
     interleaved round (`_round_rates`)."""
     env = make_env(env_name)
     model = env.mjx_model
@@ -290,15 +313,18 @@ def bench(batch: int, steps: int, episode_length: int, seed: int, repeats: int,
     else:
         states = jax.jit(jax.vmap(env.reset))(keys)
         wstates = jax.jit(jax.vmap(wrapped.reset))(keys)
+    wstates = _desynchronised(wstates, episode_length, seed)
     zero = jnp.zeros(batch, jnp.int32)
     loops = {
         "bare": (jax.vmap(_bare_step(model, env.config.n_substeps)), states.pipeline_state),
         "env": (jax.vmap(_with_labels(env, env)), (states, zero)),
-        "env+reset": (jax.vmap(_with_labels(env, wrapped)), (wstates, zero)),
+        "env+reset": (_batched_with_labels(env, wrapped.batch_step), (wstates, zero)),
+        "env+reset, every env": (jax.vmap(_with_labels(env, wrapped)), (wstates, zero)),
     }
     if sort_shuffle and env_name == "zones":
         loops["env+reset (sort)"] = (
-            _traced_with_sort_shuffle(jax.vmap(_with_labels(env, wrapped))), (wstates, zero))
+            _traced_with_sort_shuffle(_batched_with_labels(env, wrapped.batch_step)),
+            (wstates, zero))
     return _round_rates(loops, actions, steps, repeats)
 
 
@@ -362,6 +388,9 @@ def main() -> None:
                  for name, r in rounds.items()}
         print(f"{batch:>6} {best['bare']:>10.0f} {best['env']:>10.0f} {best['env+reset']:>10.0f} "
               f"{ratio['env']:>18} {ratio['env+reset']:>18}", flush=True)
+        print(f"{'':>6} env+reset, a reset computed for every env every step: "
+              f"{best['env+reset, every env']:.0f} env steps/s, {ratio['env+reset, every env']} "
+              "x bare", flush=True)
         if "env+reset (sort)" in rounds:
             print(f"{'':>6} env+reset with the sort shuffle: {best['env+reset (sort)']:.0f} env "
                   f"steps/s, {ratio['env+reset (sort)']} x bare", flush=True)

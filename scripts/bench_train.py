@@ -42,6 +42,7 @@ import jax.numpy as jnp
 from brax.envs.base import Env as BraxEnv
 
 from gcrl_ltl.rl.ppo import make_trainer
+from gcrl_ltl.rl.wrappers import batched_step
 from gcrl_ltl.training import config as C
 from gcrl_ltl.training.train import build_env
 
@@ -51,7 +52,7 @@ DEFAULT_PRESETS = ("zones_cpu", "letters")
 def env_loop(env: Any, num_envs: int, length: int, discrete: bool, seed: int):
     """A jitted no-argument callable running ``length`` random-action steps of ``num_envs``
     envs (compiled and warmed up)."""
-    v_step = jax.vmap(env.step)
+    v_step = batched_step(env)  # as the trainer steps it
     state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(seed), num_envs))
 
     def body(carry, _):

@@ -54,7 +54,7 @@ from gcrl_ltl.goal_values.values import (
     init_goal_value,
 )
 from gcrl_ltl.rl import adam, nn
-from gcrl_ltl.rl.wrappers import TRUNCATION
+from gcrl_ltl.rl.wrappers import TRUNCATION, batched_step
 
 
 @dataclass(frozen=True)
@@ -276,7 +276,7 @@ def collect_goal_value_data(
     """Run ``num_envs`` fresh episodes of ``length`` steps (resample-mode env), see module doc."""
     k_reset, k_run = jax.random.split(rng)
     state = jax.vmap(env.reset)(jax.random.split(k_reset, num_envs))
-    v_step = jax.vmap(env.step)
+    v_step = batched_step(env)
     base_size = env.base_observation_size
 
     def one_step(carry, key):

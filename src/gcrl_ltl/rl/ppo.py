@@ -35,6 +35,7 @@ from gcrl_ltl.rl.rollout import (
     rollout,
     split_done,
 )
+from gcrl_ltl.rl.wrappers import batched_step
 
 
 @dataclass(frozen=True)
@@ -332,7 +333,8 @@ def make_trainer(env: Any, cfg: PPOConfig, discrete: bool | None = None) -> Trai
     discrete, action_range = env_action_spec(env, discrete)
     nets = make_networks(env.observation_size, env.action_size, discrete, cfg, action_range)
     schedule = lr_schedule(cfg)
-    v_reset, v_step = jax.vmap(env.reset), jax.vmap(env.step)
+    v_reset, v_step = jax.vmap(env.reset), batched_step(env)
+    v_step_each = jax.vmap(env.step)  # inside the vmap over actions of the Q targets
     n, mb = cfg.steps_per_update, cfg.minibatch_size
     branch_q = discrete and cfg.q_all_actions
     shard = batch_sharding(cfg.num_envs, cfg.data_parallel)
@@ -362,7 +364,7 @@ def make_trainer(env: Any, cfg: PPOConfig, discrete: bool | None = None) -> Trai
 
     def collect(ts: TrainState, key: jax.Array) -> tuple[RolloutCarry, Any, EpisodeSummary]:
         policy_fn = lambda k, obs: act(nets, ts.params, k, obs)  # noqa: E731
-        extras_fn = (lambda s: q_targets_all_actions(v_step, nets, ts.params, s, cfg.gamma,
+        extras_fn = (lambda s: q_targets_all_actions(v_step_each, nets, ts.params, s, cfg.gamma,
                                                      cfg.q_bootstrap)) if branch_q else None
         return rollout(v_step, policy_fn, RolloutCarry(ts.env_state, ts.episode, key),
                        cfg.rollout_len, extras_fn)

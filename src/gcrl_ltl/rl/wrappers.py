@@ -26,6 +26,10 @@ whose observation is `obs`, i.e. the fresh episode after an auto-reset.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
 from brax.envs.base import Env, State, Wrapper
@@ -50,9 +54,10 @@ class EpisodeWrapper(Wrapper):
     termination, cuts the episode at `episode_length` (a truncation, not a
     termination), and when the episode ended replaces the state by a *fresh*
     `reset_episode` (a new layout, unlike Brax's cached-first-state
-    `AutoResetWrapper`). The reset is computed every step and chosen with
-    `jnp.where`, which is fine for LetterWorld; for MJX environments the reset
-    must therefore be cheap (sample positions and build `mjx.Data`, but no
+    `AutoResetWrapper`). `step` (one instance) computes the reset every step and
+    chooses it with `jnp.where`; `batch_step` (a batch, as the trainers step it)
+    computes it only for the episodes that end. Either way the reset should be
+    cheap for MJX environments (sample positions and build `mjx.Data`, but no
     `mjx.step`).
 
     Subclasses customise two hooks: `reset_episode` (how an episode starts, e.g.
@@ -66,6 +71,7 @@ class EpisodeWrapper(Wrapper):
     """
 
     step_info_keys: tuple[str, ...] = ()
+    reset_share: float = 0.125  # `batch_step`: resets computed per step, × the batch
 
     def __init__(self, env: Env, episode_length: int):
         """Wraps `env`.
@@ -143,26 +149,104 @@ class EpisodeWrapper(Wrapper):
         Returns:
           The next state, already reset if `done`.
         """
+        adv = self._advance(state, action)
+        fresh = self._episode_parts(self.reset_episode(adv.reset_key))
+        kept = self._episode_parts(adv.stepped, fresh[3])
+        return self._conclude(adv, select(adv.done, fresh, kept))
+
+    def batch_step(self, states: State, actions: jax.Array) -> State:
+        """`jax.vmap(self.step)` that computes resets only for the episodes that end.
+
+        The same next states as `jax.vmap(self.step)` (each episode's reset draws
+        from its own key): the first `reset_slots(B)` ended episodes are reset and
+        written into the batch; on a step where more end, every reset is computed
+        as in `step`. Use it where the batch is stepped as a whole (rollouts); keep
+        `jax.vmap(self.step)` inside a further `vmap`, which would compute both.
+
+        Args:
+          states: `State[B]`, a batch of states.
+          actions: `[B, ...]`, one action per state.
+
+        Returns:
+          `State[B]`, the next states.
+        """
+        adv = jax.vmap(self._advance)(states, actions)
+        num = adv.done.shape[0]
+        slots = self.reset_slots(num)
+        info_keys = tuple(jax.eval_shape(self.reset_episode, adv.reset_key[0]).info)
+        kept = jax.vmap(lambda s: self._episode_parts(s, info_keys))(adv.stepped)
+
+        def reset_all(kept):
+            fresh = jax.vmap(lambda k: self._episode_parts(self.reset_episode(k)))(adv.reset_key)
+            return jax.vmap(select)(adv.done, fresh, kept)
+
+        def reset_ended(kept):
+            ended = jnp.nonzero(adv.done, size=slots, fill_value=num)[0]  # [slots]; num: none
+            keys = adv.reset_key[jnp.minimum(ended, num - 1)]
+            fresh = jax.vmap(lambda k: self._episode_parts(self.reset_episode(k)))(keys)
+            return jax.tree.map(lambda x, f: x.at[ended].set(f, mode="drop"), kept, fresh)
+
+        if slots >= num:
+            parts = reset_all(kept)
+        else:
+            parts = jax.lax.cond(jnp.sum(adv.done) <= slots, reset_ended, reset_all, kept)
+        return jax.vmap(self._conclude)(adv, parts)
+
+    def reset_slots(self, num_envs: int) -> int:
+        """How many resets `batch_step` computes on a step where few episodes end:
+        `ceil(reset_share · num_envs)`."""
+        return max(1, math.ceil(self.reset_share * num_envs))
+
+    # ------------------------------------------------------------------ internals
+    def _advance(self, state: State, action: jax.Array) -> _Advanced:
+        """One step without the auto-reset (one instance)."""
         rng, key_step, key_reset = jax.random.split(state.info[RNG], 3)
         # The env sees done = 0, as under Brax's AutoResetWrapper.
         inner = self.env.step(state.replace(done=jnp.zeros_like(state.done)), action)
         stepped, reward, terminated = self.transition(state, inner, action, key_step)
         steps = state.info[STEPS] + 1
         timeout = steps >= self.episode_length
-        done = terminated | timeout
+        return _Advanced(stepped, jnp.asarray(reward, jnp.float32), terminated,
+                         timeout, terminated | timeout, steps, rng, key_reset)
 
-        fresh = self.reset_episode(key_reset)
-        body = {k: stepped.info[k] for k in fresh.info}
-        new = select(done, (fresh.pipeline_state, fresh.obs, fresh.metrics, fresh.info),
-                     (stepped.pipeline_state, stepped.obs, stepped.metrics, body))
-        pipeline_state, obs, metrics, info = new
+    @staticmethod
+    def _episode_parts(state: State, info_keys=None) -> tuple:
+        """What an auto-reset replaces: `(pipeline_state, obs, metrics, info)`, the
+        info restricted to `info_keys` (default: all of it)."""
+        keys = state.info if info_keys is None else info_keys
+        return state.pipeline_state, state.obs, state.metrics, {k: state.info[k] for k in keys}
+
+    def _conclude(self, adv: _Advanced, parts: tuple) -> State:
+        """The next state from a step and the parts it continues with (one instance)."""
+        pipeline_state, obs, metrics, info = parts
+        stepped, done = adv.stepped, adv.done
+        info = dict(info)
         info.update({k: stepped.info[k] for k in self.step_info_keys})
         info.update({
-            STEPS: jnp.where(done, 0, steps).astype(jnp.int32),
-            TRUNCATION: (timeout & ~terminated).astype(jnp.float32),
+            STEPS: jnp.where(done, 0, adv.steps).astype(jnp.int32),
+            TRUNCATION: (adv.timeout & ~adv.terminated).astype(jnp.float32),
             FINAL_OBS: stepped.obs,
-            RNG: rng,
+            RNG: adv.rng,
         })
         return stepped.replace(
             pipeline_state=pipeline_state, obs=obs, metrics=metrics, info=info,
-            reward=jnp.asarray(reward, jnp.float32), done=done.astype(jnp.float32))
+            reward=adv.reward, done=done.astype(jnp.float32))
+
+
+class _Advanced(NamedTuple):
+    """One instance's step before the auto-reset."""
+
+    stepped: State           # the env's next state, after `transition`
+    reward: jax.Array        # float32[]
+    terminated: jax.Array    # bool[]
+    timeout: jax.Array       # bool[]
+    done: jax.Array          # bool[], terminated | timeout
+    steps: jax.Array         # int32[], steps into the episode including this one
+    rng: jax.Array           # the wrapper's next key
+    reset_key: jax.Array     # the key of this step's fresh episode
+
+
+def batched_step(env: Env) -> Callable[[State, jax.Array], State]:
+    """The batched step of `env` (`State[B], actions[B, ...] -> State[B]`):
+    `EpisodeWrapper.batch_step` when `env` is an episode wrapper, else `jax.vmap(env.step)`."""
+    return env.batch_step if isinstance(env, EpisodeWrapper) else jax.vmap(env.step)

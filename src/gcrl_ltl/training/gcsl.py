@@ -61,7 +61,7 @@ from gcrl_ltl.rl.networks import (
 )
 from gcrl_ltl.rl.ppo import PPOConfig
 from gcrl_ltl.rl.rollout import split_done
-from gcrl_ltl.rl.wrappers import GOAL, LABELS
+from gcrl_ltl.rl.wrappers import GOAL, LABELS, batched_step
 from gcrl_ltl.training.gcsl_data import (
     Indices,
     ReplayBuffer,
@@ -374,7 +374,7 @@ def collect(env: Any, nets: ActorCritic, params: dict[str, Any], nodes: jax.Arra
             keep = (jax.random.uniform(k_keep, (num_envs,)) < persistence) & ~c.fresh & (t > 0)
             action = jnp.where(keep, c.action, action)
             env_action = to_env_action(nets, action)
-        nxt = jax.vmap(env.step)(c.state, env_action)
+        nxt = batched_step(env)(c.state, env_action)
         term, trunc = split_done(nxt)
         next_labels = nxt.info[LABELS].astype(bool)
         hit = c.first_episode & next_labels[rows, goal] & ~c.success
