@@ -366,7 +366,7 @@ def main() -> None:
             rounds = bench_reset_breakdown(batch, args.steps, args.episode_length, args.seed,
                                            args.repeats)
             for name, r in rounds.items():
-                print("batch {:>6}  {:<22} {:>9.0f}  {:.2f} [{:.2f}-{:.2f}]".format(
+                print("batch {:>6}  {:<34} {:>9.0f}  {:.2f} [{:.2f}-{:.2f}]".format(
                     batch, name, r.max(), *paired_ratio(r, rounds["bare"])), flush=True)
             for name, ns in time_draws(batch, args.steps, args.seed, args.repeats).items():
                 print(f"batch {batch:>6}  {name:<32} {ns:>7.0f} ns per env", flush=True)

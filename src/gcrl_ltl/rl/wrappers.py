@@ -158,10 +158,10 @@ class EpisodeWrapper(Wrapper):
         """`jax.vmap(self.step)` that computes resets only for the episodes that end.
 
         The same next states as `jax.vmap(self.step)` (each episode's reset draws
-        from its own key): the first `reset_slots(B)` ended episodes are reset and
-        written into the batch; on a step where more end, every reset is computed
-        as in `step`. Use it where the batch is stepped as a whole (rollouts); keep
-        `jax.vmap(self.step)` inside a further `vmap`, which would compute both.
+        from its own key): the ended episodes are reset `reset_slots(B)` at a time
+        in a `lax.while_loop` (once on most steps, not at all when none ends) and
+        written into the batch. Use it where the batch is stepped as a whole
+        (rollouts); inside a further `vmap` use `jax.vmap(self.step)`.
 
         Args:
           states: `State[B]`, a batch of states.
@@ -172,28 +172,27 @@ class EpisodeWrapper(Wrapper):
         """
         adv = jax.vmap(self._advance)(states, actions)
         num = adv.done.shape[0]
-        slots = self.reset_slots(num)
+        slots = min(self.reset_slots(num), num)
         info_keys = tuple(jax.eval_shape(self.reset_episode, adv.reset_key[0]).info)
         kept = jax.vmap(lambda s: self._episode_parts(s, info_keys))(adv.stepped)
+        rank = jnp.cumsum(adv.done) - 1              # [B]: i-th ended episode has rank i
+        ended = jnp.sum(adv.done)
 
-        def reset_all(kept):
-            fresh = jax.vmap(lambda k: self._episode_parts(self.reset_episode(k)))(adv.reset_key)
-            return jax.vmap(select)(adv.done, fresh, kept)
-
-        def reset_ended(kept):
-            ended = jnp.nonzero(adv.done, size=slots, fill_value=num)[0]  # [slots]; num: none
-            keys = adv.reset_key[jnp.minimum(ended, num - 1)]
+        def reset_next(carry):
+            first, parts = carry  # resets the ended episodes of ranks first .. first + slots - 1
+            todo = adv.done & (rank >= first) & (rank < first + slots)
+            rows = jnp.nonzero(todo, size=slots, fill_value=num)[0]     # [slots]; num: none
+            keys = adv.reset_key[jnp.minimum(rows, num - 1)]
             fresh = jax.vmap(lambda k: self._episode_parts(self.reset_episode(k)))(keys)
-            return jax.tree.map(lambda x, f: x.at[ended].set(f, mode="drop"), kept, fresh)
+            parts = jax.tree.map(lambda x, f: x.at[rows].set(f, mode="drop"), parts, fresh)
+            return first + slots, parts
 
-        if slots >= num:
-            parts = reset_all(kept)
-        else:
-            parts = jax.lax.cond(jnp.sum(adv.done) <= slots, reset_ended, reset_all, kept)
+        _, parts = jax.lax.while_loop(lambda c: c[0] < ended, reset_next,
+                                      (jnp.zeros((), ended.dtype), kept))
         return jax.vmap(self._conclude)(adv, parts)
 
     def reset_slots(self, num_envs: int) -> int:
-        """How many resets `batch_step` computes on a step where few episodes end:
+        """How many resets one pass of `batch_step`'s loop computes:
         `ceil(reset_share · num_envs)`."""
         return max(1, math.ceil(self.reset_share * num_envs))
 
