@@ -41,7 +41,6 @@ from gcrl_ltl.goal_values.values import (
 from gcrl_ltl.rl.networks import ActorCritic, act, critic
 from gcrl_ltl.rl.nn import apply as nn_apply
 from gcrl_ltl.rl.rollout import split_done
-from gcrl_ltl.rl.wrappers import batched_step
 from gcrl_ltl.training.config import learner
 
 RULES = ("policy_mode", "q_argmax", "policy_sample")
@@ -87,7 +86,7 @@ def evaluate_goal_reaching(env: Any, nets: ActorCritic, params: dict[str, Any],
 
         def per_rule(rule):
             def step(s, key):
-                nxt = batched_step(env)(s, choose(rule, key, s.obs))
+                nxt = jax.vmap(env.step)(s, choose(rule, key, s.obs))
                 term, trunc = split_done(nxt)
                 return nxt, (term, trunc, nxt.reward)
 
