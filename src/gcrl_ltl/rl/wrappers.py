@@ -150,9 +150,9 @@ class EpisodeWrapper(Wrapper):
           The next state, already reset if `done`.
         """
         adv = self._advance(state, action)
-        fresh = self._episode_parts(self.reset_episode(adv.reset_key))
-        kept = self._episode_parts(adv.stepped, fresh[3])
-        return self._conclude(adv, select(adv.done, fresh, kept))
+        fresh = self.reset_episode(adv.reset_key)
+        kept = self._episode_parts(adv.stepped, fresh.info)
+        return self._conclude(adv, select(adv.done, self._episode_parts(fresh), kept))
 
     def batch_step(self, states: State, actions: jax.Array) -> State:
         """`jax.vmap(self.step)` that computes resets only for the episodes that end.
