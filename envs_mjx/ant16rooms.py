@@ -704,9 +704,10 @@ def _ant_preset(num_envs: int, buffer_size: int, eval_envs: int, primitives: str
     walks the maximum-likelihood policy hardly learns (LetterWorld: policy mode 0.19,
     with a bound 0.58). Episodes start in the start room only: starting half of them in
     the 13 other free rooms (`env.train_config.start_rooms`) with hindsight up to 400
-    made the CPU agent worse (README). ``primitives``: the skills' checkpoint (the CPU
-    preset's are shipped, so it trains right after install) and the temperature they are
-    trained and acted at."""
+    made the CPU agent worse (README). ``primitives``: the skills' checkpoint (both
+    presets' are shipped, so either trains right after install) and the temperature they
+    are trained and acted at: 0.7 for both, where the shipped skills fall in under 5 % of
+    300-step runs (the GPU-trained ones fall in 19–27 % at 1.0; docs/ant16rooms.md)."""
     return {
         "algorithm": "gcsl",
         "env.episode_length": SUBGOAL_BUDGET, "env.goal_dim": 24, "env.discrete": True,
@@ -739,7 +740,7 @@ SPEC = EnvSpec(
     presets=frozen(
         ant16rooms=frozen(_ant_preset(num_envs=256, buffer_size=3_000_000, eval_envs=512,
                                       primitives="ant_primitives",
-                                      primitive_temperature=1.0)),
+                                      primitive_temperature=0.7)),
         ant16rooms_cpu=frozen(_ant_preset(num_envs=64, buffer_size=1_000_000, eval_envs=64,
                                           primitives="ant_primitives_cpu",
                                           primitive_temperature=0.7)),

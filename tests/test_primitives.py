@@ -247,7 +247,8 @@ ANT_CHECKPOINT = P.CHECKPOINT_DIR / ant.ANT_SKILLS.checkpoint
 def test_committed_ant_primitives_move():
     meta = ck.read_metadata(ANT_CHECKPOINT)
     assert meta["observation_size"] == 31 and meta["action_size"] == 8
-    steady = meta["velocities"]["temperature_1.0_from_step_50"]
+    acting = ant.SPEC.presets["ant16rooms"]["env.primitive_temperature"]  # as the agent acts
+    steady = meta["velocities"][f"temperature_{acting}_from_step_50"]
     for name in P.DIRECTIONS:  # >= 0.5 m/s along the axis, little drift, few falls
         assert steady[name]["v_dir"] >= 0.5, (name, steady[name])
         assert steady[name]["v_perp_abs"] < 0.5 * steady[name]["v_dir"]
