@@ -758,6 +758,7 @@ SPEC = EnvSpec(
     layout=_layout,
     draw="gcrl_ltl.rendering.plotting:plot_ant16rooms",
     skills=ANT_SKILLS,
+    shipped_agent="ant16rooms_cpu",  # the GPU preset's agent is not shipped (README)
 )
 """Ant-16rooms for the rest of the project (`envs_mjx.spec`). φ8 counts as a success
 after two completed loops: three accepting visits (the first arrival at (2,0) or (0,2)

@@ -151,6 +151,9 @@ class EnvSpec:
         proposition in an observation (ZoneEnv: the robot's sensors and that colour's
         lidar), for the label model's one network over all propositions
         (`next_labels.per_proposition`); None: only the whole observation.
+      shipped_agent: the shipped checkpoint that the env's name stands for where no
+        checkpoint has that name (`gcrl-ltl run ant16rooms ...` runs `ant16rooms_cpu`);
+        None: the checkpoint named as the env, if any.
     """
 
     name: str
@@ -165,6 +168,7 @@ class EnvSpec:
     skills: SkillSpec | None = None
     layout_splits: bool = False
     proposition_sensors: Callable[[Any], Any] | None = None
+    shipped_agent: str | None = None
 
     @property
     def default_preset(self) -> str:

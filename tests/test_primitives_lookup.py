@@ -53,3 +53,20 @@ def test_an_agent_acts_through_the_primitives_next_to_it(tmp_path):
     _copy("zone_primitives", tmp_path, "mine")
     _, setup = agent_envs.load(str(tmp_path / "agent.npz"))
     assert setup.env.primitive_params is not None
+
+
+def test_an_env_name_without_a_checkpoint_stands_for_its_shipped_agent(tmp_path):
+    assert agent_envs.resolve("ant16rooms") == SHIPPED / "ant16rooms_cpu.npz"
+    assert agent_envs.resolve("zones") == SHIPPED / "zones.npz"  # its own name first
+    _copy("ant16rooms_cpu", tmp_path, "ant16rooms")
+    assert agent_envs.resolve("ant16rooms", tmp_path) == tmp_path / "ant16rooms.npz"
+    with pytest.raises(FileNotFoundError, match="no checkpoint 'ant16room'"):
+        agent_envs.resolve("ant16room")
+
+
+def test_every_shipped_agent_named_by_a_spec_is_an_agent_of_that_env():
+    import envs_mjx
+    for spec in envs_mjx.specs():
+        if spec.shipped_agent is not None:
+            meta = ck.read_metadata(SHIPPED / spec.shipped_agent)
+            assert meta["kind"] == "agent" and meta["env_name"] == spec.name

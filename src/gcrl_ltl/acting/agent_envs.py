@@ -166,11 +166,16 @@ def resolve(name_or_path: str, near: str | Path | None = None) -> Path:
 
     A path is taken as it is; a name is looked up in ``near`` first (the folder of the
     checkpoint that names it, e.g. the primitives an agent was trained over, which
-    ``gcrl-ltl train ENV --skills`` writes next to it), then among the shipped ones.
+    ``gcrl-ltl train ENV --skills`` writes next to it), then among the shipped ones,
+    and an environment's name that no checkpoint has stands for the shipped agent its
+    spec names (``EnvSpec.shipped_agent``: ``ant16rooms`` → ``ant16rooms_cpu``).
     """
     p = Path(name_or_path)
     local = [Path(near) / f"{name_or_path}.npz"] if near is not None and p.name == str(p) else []
     candidates = [p, p.with_suffix(".npz"), *local, CHECKPOINT_DIR / f"{name_or_path}.npz"]
+    if p.name == str(p) and name_or_path in envs_mjx.names():
+        stand_in = envs_mjx.spec(name_or_path).shipped_agent
+        candidates += [CHECKPOINT_DIR / f"{stand_in}.npz"] if stand_in else []
     for c in candidates:
         if c.suffix == ".npz" and c.exists():
             return c

@@ -46,6 +46,7 @@ def _load_agent(name: str):
     """The agent of a checkpoint; a missing one is a usage error (exit 2), a damaged or
     inconsistent file a failure (exit 1). Turns on the persistent compilation cache
     (:mod:`gcrl_ltl.training.compile_cache`) for the rollout that follows."""
+    from gcrl_ltl.acting import agent_envs
     from gcrl_ltl.acting.agent import LTLAgent
     from gcrl_ltl.training import compile_cache
     from gcrl_ltl.training.checkpoint import CheckpointMismatchError
@@ -53,6 +54,9 @@ def _load_agent(name: str):
     compile_cache.enable()
 
     try:
+        stand_in = agent_envs.resolve(name).stem
+        if Path(name).name == name and stand_in not in (name, Path(name).stem):
+            print(f"agent: {stand_in}, the shipped agent of {name}")
         return LTLAgent.load(name)
     except CheckpointMismatchError as e:
         raise CommandFailed(str(e)) from None
