@@ -173,12 +173,13 @@ def resolve(name_or_path: str, near: str | Path | None = None) -> Path:
     p = Path(name_or_path)
     local = [Path(near) / f"{name_or_path}.npz"] if near is not None and p.name == str(p) else []
     candidates = [p, p.with_suffix(".npz"), *local, CHECKPOINT_DIR / f"{name_or_path}.npz"]
-    if p.name == str(p) and name_or_path in envs_mjx.names():
-        stand_in = envs_mjx.spec(name_or_path).shipped_agent
-        candidates += [CHECKPOINT_DIR / f"{stand_in}.npz"] if stand_in else []
     for c in candidates:
         if c.suffix == ".npz" and c.exists():
             return c
+    stand_in = (envs_mjx.spec(name_or_path).shipped_agent
+                if p.name == str(p) and name_or_path in envs_mjx.names() else None)
+    if stand_in is not None and (CHECKPOINT_DIR / f"{stand_in}.npz").exists():
+        return CHECKPOINT_DIR / f"{stand_in}.npz"
     shipped = sorted(x.stem for x in CHECKPOINT_DIR.glob("*.npz")
                      if read_metadata(x).get("kind") == "agent")
     where = f" in {near}" if local else ""
