@@ -706,8 +706,9 @@ def _ant_preset(num_envs: int, buffer_size: int, eval_envs: int, primitives: str
     the 13 other free rooms (`env.train_config.start_rooms`) with hindsight up to 400
     made the CPU agent worse (README). ``primitives``: the skills' checkpoint (both
     presets' are shipped, so either trains right after install) and the temperature they
-    are trained and acted at: 0.7 for both, where the shipped skills fall in under 5 % of
-    300-step runs (the GPU-trained ones fall in 19–27 % at 1.0; docs/ant16rooms.md)."""
+    are trained and acted at: 0.7 for both (the GPU-trained skills fall in under 5 % of
+    300-step runs at 0.7 and in 19–27 % at 1.0, the CPU-trained ones in 9–19 % at 0.7;
+    docs/ant16rooms.md)."""
     return {
         "algorithm": "gcsl",
         "env.episode_length": SUBGOAL_BUDGET, "env.goal_dim": 24, "env.discrete": True,
