@@ -54,10 +54,10 @@ def _load_agent(name: str):
     compile_cache.enable()
 
     try:
-        stand_in = agent_envs.resolve(name).stem
-        if Path(name).name == name and stand_in not in (name, Path(name).stem):
-            print(f"agent: {stand_in}, the shipped agent of {name}")
-        return LTLAgent.load(name)
+        path = agent_envs.resolve(name)
+        if path.stem != Path(name).stem:  # an env's name stood for its shipped agent
+            print(f"agent: {path.stem}, the shipped agent of {name}")
+        return LTLAgent.load(str(path))
     except CheckpointMismatchError as e:
         raise CommandFailed(str(e)) from None
     except (FileNotFoundError, ValueError) as e:
