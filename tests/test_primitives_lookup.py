@@ -62,6 +62,8 @@ def test_an_env_name_without_a_checkpoint_stands_for_its_shipped_agent(tmp_path)
     assert agent_envs.resolve("ant16rooms", tmp_path) == tmp_path / "ant16rooms.npz"
     with pytest.raises(FileNotFoundError, match="no checkpoint 'ant16room'"):
         agent_envs.resolve("ant16room")
+    with pytest.raises(FileNotFoundError, match="no checkpoint ''; shipped: "):
+        agent_envs.resolve("")
 
 
 def test_every_shipped_agent_named_by_a_spec_is_an_agent_of_that_env():

@@ -172,7 +172,8 @@ def resolve(name_or_path: str, near: str | Path | None = None) -> Path:
     """
     p = Path(name_or_path)
     local = [Path(near) / f"{name_or_path}.npz"] if near is not None and p.name == str(p) else []
-    candidates = [p, p.with_suffix(".npz"), *local, CHECKPOINT_DIR / f"{name_or_path}.npz"]
+    as_npz = [p.with_suffix(".npz")] if p.name else []  # "" and "." have no name
+    candidates = [p, *as_npz, *local, CHECKPOINT_DIR / f"{name_or_path}.npz"]
     for c in candidates:
         if c.suffix == ".npz" and c.exists():
             return c
