@@ -94,7 +94,8 @@ def test_minibatch_indices_respect_relabelled_goals_and_episode_bounds():
     labels = np.concatenate([np.zeros((1, 2, 3), bool), next_labels[:-1]])  # L(s_t)
     labels[3, 1] = labels[5, 1] = False  # first states after the resets: unknown
     steps = Steps(jnp.zeros((6, 2, 1)), jnp.zeros((6, 2), jnp.int32), jnp.asarray(labels),
-                  rel.reach_in, rel.left, rel.seg_start, rel.ahead)
+                  rel.reach_in, rel.left, rel.seg_start, rel.ahead,
+                  jnp.ones((6, 2), bool))
     buf = buffer_insert(buffer_init(4, 6, 1, 3), steps)
     sample = jax.jit(sample_indices, static_argnums=(2, 3, 4, 5))
     idx = sample(jax.random.key(0), buf, 4, 64, 32, 0.5, 0)
@@ -119,7 +120,8 @@ def test_achieved_goal_tuples_take_a_later_state_of_the_same_episode():
     rel = relabel(jnp.asarray(next_labels), jnp.asarray(term), jnp.asarray(trunc))
     labels = np.concatenate([np.zeros((1, 2, 3), bool), next_labels[:-1]])
     steps = Steps(jnp.zeros((6, 2, 1)), jnp.zeros((6, 2), jnp.int32), jnp.asarray(labels),
-                  rel.reach_in, rel.left, rel.seg_start, rel.ahead)
+                  rel.reach_in, rel.left, rel.seg_start, rel.ahead,
+                  jnp.ones((6, 2), bool))
     buf = buffer_insert(buffer_init(4, 6, 1, 3), steps)
     sample = jax.jit(sample_indices, static_argnums=(2, 3, 4, 5, 6, 7))
     ahead, seg = np.asarray(rel.ahead), np.asarray(rel.seg_start)
@@ -143,12 +145,39 @@ def test_achieved_goal_tuples_take_a_later_state_of_the_same_episode():
         assert (idx.v_future == idx.v_t).all()  # no achieved-goal values asked for
 
 
+def test_decision_tuples_imitate_only_the_actions_the_policy_drew():
+    next_labels, term, trunc = _hand_made_collection()
+    rel = relabel(jnp.asarray(next_labels), jnp.asarray(term), jnp.asarray(trunc))
+    labels = np.concatenate([np.zeros((1, 2, 3), bool), next_labels[:-1]])
+    decided = np.zeros((6, 2), bool)
+    decided[[0, 2], 0] = decided[[1, 3], 1] = True  # the other actions were repeated
+    steps = Steps(jnp.zeros((6, 2, 1)), jnp.zeros((6, 2), jnp.int32), jnp.asarray(labels),
+                  rel.reach_in, rel.left, rel.seg_start, rel.ahead, jnp.asarray(decided))
+    buf = buffer_insert(buffer_init(4, 6, 1, 3), steps)
+    sample = jax.jit(sample_indices, static_argnums=tuple(range(2, 11)))
+    for achieved in (0.0, 0.75):
+        every = jax.tree.map(lambda x: np.asarray(x).reshape(-1),
+                             sample(jax.random.key(2), buf, 4, 256, 32, 0.5, 0, achieved,
+                                    False, 0, False))
+        drawn = jax.tree.map(lambda x: np.asarray(x).reshape(-1),
+                             sample(jax.random.key(2), buf, 4, 256, 32, 0.5, 0, achieved,
+                                    False, 0, True))
+        assert not decided[every.pi_t, every.pi_slot].all()  # the test can tell them apart
+        ok = drawn.pi_valid
+        assert ok.mean() > 0.9 and decided[drawn.pi_t[ok], drawn.pi_slot[ok]].all()
+        reach = np.asarray(rel.reach_in)
+        prop = ok & ~drawn.pi_achieved
+        assert (reach[drawn.pi_t[prop], drawn.pi_slot[prop], drawn.pi_goal[prop]] > 0).all()
+        assert (drawn.v_t == every.v_t).all()  # the critic's rows are every step's
+
+
 def _hand_made_buffer():
     """The hand-made collection relabelled and stored: ``(Relabelled, ReplayBuffer)``."""
     next_labels, term, trunc = _hand_made_collection()
     rel = relabel(jnp.asarray(next_labels), jnp.asarray(term), jnp.asarray(trunc))
     steps = Steps(jnp.zeros((6, 2, 1)), jnp.zeros((6, 2), jnp.int32),
-                  jnp.asarray(next_labels), rel.reach_in, rel.left, rel.seg_start, rel.ahead)
+                  jnp.asarray(next_labels), rel.reach_in, rel.left, rel.seg_start, rel.ahead,
+                  jnp.ones((6, 2), bool))
     return rel, buffer_insert(buffer_init(4, 6, 1, 3), steps)
 
 
@@ -240,7 +269,7 @@ def _trajectories(*values, t=2, p=2):
     full = lambda *shape: jnp.broadcast_to(v.reshape(1, -1, *[1] * len(shape)),  # noqa: E731
                                            (t, len(values), *shape))
     return Steps(full(1).astype(jnp.float32), full(), jnp.zeros((t, len(values), p), bool),
-                 full(p), full(), full(), full())
+                 full(p), full(), full(), full(), full() > 0)
 
 
 def test_replay_buffer_ring_wraps_and_samples_only_filled_slots():
@@ -416,6 +445,9 @@ def test_collection_repeats_the_previous_action_with_the_persistence_probability
     expected = persistence + (1.0 - persistence) * 0.25
     assert abs(same - expected) < 0.03
     assert len(np.unique(action[0])) == 4  # the first step is always sampled
+    decided = np.asarray(tr.decided)
+    assert decided[0].all() and abs((1.0 - decided[1:].mean()) - persistence) < 0.03
+    assert (action[1:][~decided[1:]] == action[:-1][~decided[1:]]).all()  # repeated ones
 
 
 # ----------------------------------------------------------------------------- achieved goals

@@ -99,6 +99,13 @@ class GCSLConfig:
     step, a nearly uniform early policy makes the robot jitter in place, and hindsight
     has little motion to relabel; repeated actions travel (runs of ``1 / (1 - p)`` steps
     on average). Only collection changes: the policy still decides every step."""
+    decision_tuples: bool = False
+    """Imitate only the steps where the collecting behaviour drew its action from ``π``
+    (False: every step, the repeated actions too). With ``action_persistence`` the action
+    of a repeated step is the previous one, which the state's velocities reveal, so a
+    policy fitted on every step learns to go on with whatever it was doing (on the Ant
+    its entropy fell to 0.12 of log 16 = 2.77); a drawn action depends on the state and
+    the goal only. Critic and Q still regress every step."""
     buffer_size: int = 20_000_000
     """Replay capacity in env steps (App. G.4: 2e7); holds ``buffer_size // horizon``
     trajectories, at least ``num_envs``."""
@@ -312,7 +319,8 @@ class _StepCarry(NamedTuple):
 class Collected(NamedTuple):
     """A collection, ``[T, N, ...]``: ``s_t`` (base part), ``a_t``, ``L(s_t)`` (False where
     unknown), ``L(s_{t+1})``, termination and truncation of step ``t``, and whether the
-    step chased a hop of the goal graph."""
+    step chased a hop of the goal graph, and whether its action was drawn from the policy
+    (not repeated by ``persistence``)."""
 
     base_obs: jax.Array
     action: jax.Array
@@ -321,6 +329,7 @@ class Collected(NamedTuple):
     termination: jax.Array
     truncation: jax.Array
     travelling: jax.Array
+    decided: jax.Array
 
 
 class CollectStats(NamedTuple):
@@ -369,6 +378,7 @@ def collect(env: Any, nets: ActorCritic, params: dict[str, Any], nodes: jax.Arra
         travelling = c.travelling & c.first_episode & ~at_target & (t < budget)
         cond = jnp.where(travelling, hop_goal, goal)
         env_action, action, _ = act(nets, params, key, env.goal_observation(base, cond))
+        keep = jnp.zeros((num_envs,), bool)
         if persistence > 0.0:
             rng, k_keep = jax.random.split(rng)
             keep = (jax.random.uniform(k_keep, (num_envs,)) < persistence) & ~c.fresh & (t > 0)
@@ -382,7 +392,8 @@ def collect(env: Any, nets: ActorCritic, params: dict[str, Any], nodes: jax.Arra
         carry = _StepCarry(nxt, action, last, travelling, c.first_episode & ~ended, ended,
                            c.success | hit, jnp.where(hit, t + 1, c.success_step),
                            c.reached_target | (c.first_episode & at_target), rng)
-        return carry, Collected(base, action, labels, next_labels, term, trunc, travelling)
+        return carry, Collected(base, action, labels, next_labels, term, trunc, travelling,
+                                ~keep)
 
     no = jnp.zeros((num_envs,), bool)
     c0 = _StepCarry(state, jnp.zeros((num_envs,), jnp.int32), jnp.zeros((num_envs,), jnp.int32),
@@ -499,14 +510,15 @@ def make_gcsl_trainer(env: Any, cfg: GCSLConfig) -> GCSLTrainer:
                             budget, act_name, cfg.action_persistence)
         rel = relabel(tr.next_labels, tr.termination, tr.truncation)
         buf = buffer_insert(ts.buffer, Steps(tr.base_obs, tr.action, tr.labels, rel.reach_in,
-                                             rel.left, rel.seg_start, rel.ahead))
+                                             rel.left, rel.seg_start, rel.ahead, tr.decided))
         nodes = ts.nodes | tr.next_labels.any(axis=(0, 1))
 
         def epoch(carry, key):
             idx = sample_indices(key, buf, cfg.minibatches, cfg.minibatch_size,
                                  cfg.goal_value_minibatch_size, cfg.j0_fraction,
                                  cfg.max_hindsight, cfg.achieved_goals,
-                                 cfg.achieved_values > 0.0, cfg.value_goals)
+                                 cfg.achieved_values > 0.0, cfg.value_goals,
+                                 cfg.decision_tuples)
             return jax.lax.scan(lambda c, i: sgd_step(c, i, buf.data), carry, idx)
 
         (params, opt, gv_opt), infos = jax.lax.scan(

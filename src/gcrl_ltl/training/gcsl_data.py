@@ -118,6 +118,8 @@ class Steps(NamedTuple):
         labels: bool ``[T, N, P]``, ``L(s_t)`` (False where unknown: the first state
             after a mid-collection auto-reset).
         reach_in, left, seg_start, ahead: from :func:`relabel`.
+        decided: bool ``[T, N]``, the action was drawn from the policy (not repeated by
+            the collection's action persistence).
     """
 
     base_obs: jax.Array
@@ -127,6 +129,7 @@ class Steps(NamedTuple):
     left: jax.Array
     seg_start: jax.Array
     ahead: jax.Array
+    decided: jax.Array
 
 
 class ReplayBuffer(NamedTuple):
@@ -153,7 +156,7 @@ def buffer_init(capacity: int, horizon: int, base_size: int, num_props: int) -> 
     zeros = lambda *s, dtype=jnp.int32: jnp.zeros(s, dtype)  # noqa: E731
     data = Steps(zeros(t, e, base_size, dtype=jnp.float32), zeros(t, e),
                  zeros(t, e, p, dtype=bool), zeros(t, e, p), zeros(t, e), zeros(t, e),
-                 zeros(t, e))
+                 zeros(t, e), zeros(t, e, dtype=bool))
     return ReplayBuffer(data, jnp.zeros((), jnp.int32), jnp.zeros((), jnp.int32))
 
 
@@ -212,7 +215,7 @@ def _later_rows(rng: jax.Array, t: jax.Array, most: jax.Array) -> jax.Array:
 def sample_indices(rng: jax.Array, buffer: ReplayBuffer, minibatches: int, size: int,
                    gv_size: int, j0_fraction: float, max_hindsight: int = 0,
                    achieved_fraction: float = 0.0, achieved_values: bool = False,
-                   value_goals: int = 0) -> Indices:
+                   value_goals: int = 0, decisions_only: bool = False) -> Indices:
     """Policy tuples uniform over rows with a relabelled goal (then over its goals), critic
     rows uniform over the filled slots, Eq. 5 samples as ``sample_goal_value_indices``
     with ``j`` mapped into the step's own episode.
@@ -224,19 +227,26 @@ def sample_indices(rng: jax.Array, buffer: ReplayBuffer, minibatches: int, size:
     proposition tuple. ``achieved_values`` draws, for every critic row, a later row of its
     episode (``v_future = v_t + h``, ``h`` uniform in ``[1, ahead]``; ``v_t`` where
     ``ahead = 0``). ``value_goals = k > 0`` draws, for every critic row, ``k`` distinct goals
-    uniformly (the others are not regressed on that row).
+    uniformly (the others are not regressed on that row). ``decisions_only`` draws the
+    policy tuples among the rows whose action was drawn from the policy (``decided``).
     """
     k_pi, k_v, k_gv = jax.random.split(rng, 3)
     d = buffer.data
     num = minibatches * size
     relabelled = (d.reach_in > 0) & ((d.reach_in <= max_hindsight) | (max_hindsight <= 0))
+    if decisions_only:
+        relabelled = relabelled & d.decided[..., None]
     pi = sample_goal_value_indices(k_pi, relabelled, num)
     pi_t, pi_slot, pi_valid = pi.t, pi.n, pi.valid
     achieved = jnp.zeros((num,), bool)
     future = pi_t
     if achieved_fraction > 0.0:  # keys of their own: without them, the stream is unchanged
         k_st, k_h, k_mix = jax.random.split(jax.random.fold_in(rng, 1), 3)
-        st_t, st_slot = sample_rows(k_st, buffer, num)
+        if decisions_only:  # uniform over the decided rows
+            rows = sample_goal_value_indices(k_st, d.decided[..., None], num)
+            st_t, st_slot = rows.t, rows.n
+        else:
+            st_t, st_slot = sample_rows(k_st, buffer, num)
         ahead = d.ahead[st_t, st_slot]
         cap = ahead if max_hindsight <= 0 else jnp.minimum(ahead, max_hindsight)
         later = _later_rows(k_h, st_t, cap)
