@@ -693,10 +693,34 @@ _REACHABLE = tuple(p for p in PROPOSITIONS
                    if tuple(int(x) for x in p.split("_")[1:]) not in OBSTACLE_ROOMS)
 
 
+_FREE_ROOMS = tuple(tuple(int(x) for x in p.split("_")[1:]) for p in _REACHABLE)
+"""The 14 rooms whose centre the ant can reach: 𝒱's fit starts its episodes in each alike,
+so that legs leave every room (listing `START_ROOM` 13 times, half the episodes, made
+φ1 better and φ2 worse over three seeds: docs/ant16rooms.md, *Drawn actions*)."""
+_DRAWN_ACTIONS = {
+    # goals are places that later states reach (Alg. 2's g = s_{t+h}), critic and Q on rooms
+    "env.goal_space": "achieved", "env.goal_dim": None, "gcsl.achieved_goals": 1.0,
+    "gcsl.value_goals": 4,
+    # the behaviour repeats its action with probability 0.75; only drawn actions are imitated
+    "gcsl.action_persistence": 0.75, "gcsl.decision_tuples": True,
+    "gcsl.total_steps": 6_912_000,
+    # 𝒱 fitted after training on the returns of the legs the agent drives from every room
+    "gcsl.goal_value_fit": "legs", "goal_value.input": "goal_places",
+    "goal_value.head": "sigmoid", "goal_value.query": "leg", "goal_value.target": "return",
+    "goal_value.rule": "policy_mode", "goal_value.gamma": 0.99,
+    "goal_value.first_step": "goal_value", "goal_value.reach_within": 500,
+    "goal_value.loss": "bce", "goal_value.num_envs": 256, "goal_value.rounds": 8,
+    "goal_value.states_per_leg": 4, "env.value_config.start_rooms": _FREE_ROOMS,
+}
+"""The GPU preset's recipe (docs/ant16rooms.md, *Drawn actions*): on an H200, three
+training seeds reached a random room from the start by the policy's mode in 0.35 / 0.33 /
+0.40 of 512 episodes, against 0.11 without persistence and decision tuples."""
+
+
 def _ant_preset(num_envs: int, buffer_size: int, eval_envs: int, primitives: str,
-                primitive_temperature: float) -> dict:
+                primitive_temperature: float, recipe: dict | None = None) -> dict:
     """GCSL with the goal graph (Alg. 2, App. G.4) over the 16 mixes of the primitives:
-    3e6 env steps (Table 2), 1000-step episodes from the start room, (256, 256, 256)
+    3e6 env steps (Table 2's budget), 1000-step episodes from the start room, (256, 256, 256)
     networks, policy lr 5e-4 / minibatch 512, 𝒱 lr 1e-3 / minibatch 100, γ 0.99.
     Goals are drawn among the rooms that can hold (the obstacles cover two centres;
     their values are learned from hindsight, as 0). Policy tuples use hindsight up to
@@ -708,7 +732,8 @@ def _ant_preset(num_envs: int, buffer_size: int, eval_envs: int, primitives: str
     presets' are shipped, so either trains right after install) and the temperature they
     are trained and acted at: 0.7 for both (the GPU-trained skills fall in under 5 % of
     300-step runs at 0.7 and in 19–27 % at 1.0, the CPU-trained ones in 9–19 % at 0.7;
-    docs/ant16rooms.md)."""
+    docs/ant16rooms.md). ``recipe``: settings on top (the GPU preset's
+    :data:`_DRAWN_ACTIONS`, which also trains for 6.9e6 env steps, 27 updates)."""
     return {
         "algorithm": "gcsl",
         "env.episode_length": SUBGOAL_BUDGET, "env.goal_dim": 24, "env.discrete": True,
@@ -718,7 +743,7 @@ def _ant_preset(num_envs: int, buffer_size: int, eval_envs: int, primitives: str
         "gcsl.total_steps": 3_000_000, "gcsl.buffer_size": buffer_size, "gcsl.epochs": 4,
         "gcsl.max_hindsight": 200, "gcsl.seed": 0,
         "goal_value.length": SUBGOAL_BUDGET, "eval.num_envs": eval_envs,
-        "checkpoint_every": 5,
+        "checkpoint_every": 5, **(recipe or {}),
     }
 
 
@@ -741,7 +766,7 @@ SPEC = EnvSpec(
     presets=frozen(
         ant16rooms=frozen(_ant_preset(num_envs=256, buffer_size=3_000_000, eval_envs=512,
                                       primitives="ant_primitives",
-                                      primitive_temperature=0.7)),
+                                      primitive_temperature=0.7, recipe=_DRAWN_ACTIONS)),
         ant16rooms_cpu=frozen(_ant_preset(num_envs=64, buffer_size=1_000_000, eval_envs=64,
                                           primitives="ant_primitives_cpu",
                                           primitive_temperature=0.7)),
@@ -759,7 +784,7 @@ SPEC = EnvSpec(
     layout=_layout,
     draw="gcrl_ltl.rendering.plotting:plot_ant16rooms",
     skills=ANT_SKILLS,
-    shipped_agent="ant16rooms_cpu",  # the GPU preset's agent is not shipped (README)
+    shipped_agent="ant16rooms_gpu",  # the GPU preset's agent, seed 2 (docs/ant16rooms.md)
 )
 """Ant-16rooms for the rest of the project (`envs_mjx.spec`). φ8 counts as a success
 after two completed loops: three accepting visits (the first arrival at (2,0) or (0,2)

@@ -273,3 +273,16 @@ def test_the_cpu_trained_agent_takes_the_route_without_the_obstacle():
     first = {p.prefix[0].describe(p.props).split()[1] for p in result.plans if p.prefix}
     assert first == {"room_0_2"}, first
     assert result.success.sum() >= 1, result.success
+
+
+def test_the_gpu_trained_agent_reaches_a_second_room():
+    # φ2 = F((room_0_2 | room_2_0) & F room_2_2): two rooms away, then two more, within
+    # 2000 steps (the CPU agent never gets there). Success is the monitor's verdict on the
+    # 4 trajectories (the 200-episode rate is in docs/ant16rooms.md, *Drawn actions*).
+    from gcrl_ltl import LTLAgent
+
+    agent = LTLAgent.load("ant16rooms")  # the env's name stands for ant16rooms_gpu
+    assert agent.setup.env.config.start_rooms == (A.START_ROOM,)  # the paper's start
+    result = agent.run("F((room_0_2 | room_2_0) & F room_2_2)", episodes=4, seed=0,
+                       timeout=2000)
+    assert result.success.sum() >= 2, result.success

@@ -56,7 +56,7 @@ def test_an_agent_acts_through_the_primitives_next_to_it(tmp_path):
 
 
 def test_an_env_name_without_a_checkpoint_stands_for_its_shipped_agent(tmp_path):
-    assert agent_envs.resolve("ant16rooms") == SHIPPED / "ant16rooms_cpu.npz"
+    assert agent_envs.resolve("ant16rooms") == SHIPPED / "ant16rooms_gpu.npz"
     assert agent_envs.resolve("zones") == SHIPPED / "zones.npz"  # its own name first
     _copy("ant16rooms_cpu", tmp_path, "ant16rooms")
     assert agent_envs.resolve("ant16rooms", tmp_path) == tmp_path / "ant16rooms.npz"
