@@ -689,14 +689,13 @@ _SUBGOALS = {1: 1, 2: 2, 3: 4, 4: 6, 5: 8, 6: 6, 7: 6, 8: 7}
 (φ8: the first room and two completed loops of three rooms)."""
 SUBGOAL_BUDGET = 1000
 """Env steps per sub-goal in the paper's evaluation (App. E.1)."""
-_REACHABLE = tuple(p for p in PROPOSITIONS
-                   if tuple(int(x) for x in p.split("_")[1:]) not in OBSTACLE_ROOMS)
-
-
-_FREE_ROOMS = tuple(tuple(int(x) for x in p.split("_")[1:]) for p in _REACHABLE)
+_FREE_ROOMS = tuple((r, c) for r in range(ROOMS) for c in range(ROOMS)
+                    if (r, c) not in OBSTACLE_ROOMS)
 """The 14 rooms whose centre the ant can reach: 𝒱's fit starts its episodes in each alike,
 so that legs leave every room (listing `START_ROOM` 13 times, half the episodes, made
 φ1 better and φ2 worse over three seeds: docs/ant16rooms.md, *Drawn actions*)."""
+_REACHABLE = tuple(f"room_{r}_{c}" for r, c in _FREE_ROOMS)
+"""Their propositions, in the order of `PROPOSITIONS`: the goals GCSL draws."""
 _DRAWN_ACTIONS = {
     # goals are places that later states reach (Alg. 2's g = s_{t+h}), critic and Q on rooms
     "env.goal_space": "achieved", "env.goal_dim": None, "gcsl.achieved_goals": 1.0,
