@@ -239,6 +239,15 @@ def test_a_gcsl_agent_may_ship_the_goal_value_of_the_legs_it_drives(tmp_path):
     assert fit_env_overrides(str(path)) == {"pool_seed": 5}
     assert fit_env_overrides(str(path), {"pool_seed": 7, "copies": 1}) == {"pool_seed": 7,
                                                                             "copies": 1}
+    from gcrl_ltl.goal_values import refit
+
+    # a refit records the episodes it fitted on as the checkpoint's env.value_config
+    gv_cfg = dataclasses.replace(cfg.goal_value, rounds=1)
+    _, refit_meta = refit.refit(str(path), gv_cfg, progress=False, eval_episodes=8,
+                                env_overrides={"pool_seed": 7})
+    assert refit_meta["config"]["env"]["value_config"] == {"pool_seed": 7}
+    assert refit_meta["training"]["goal_value_refit"]["env_overrides"] == {"pool_seed": 7}
+    assert refit_meta["config"]["env"]["goal_props"] == meta["config"]["env"]["goal_props"]
     from gcrl_ltl.acting.agent import LTLAgent
 
     result = LTLAgent.load(str(path)).run("F a", episodes=4, seed=0)

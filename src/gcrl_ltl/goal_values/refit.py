@@ -86,7 +86,7 @@ def _resample_env(name: str, length: int, split: str,
     ckpt, setup = agent_envs.load(name, **splits, **dict(env_overrides or {}))
     trained = ckpt.metadata.get("config", {}).get("env", {})
     env = GoalEnv(setup.env, length, goal_vectors=jnp.asarray(ckpt.goal_vectors),
-                  on_reach="resample", goal_props=trained.get("goal_props"),
+                  on_reach="resample", goal_props=trained.get("goal_props") or None,
                   goal_space=trained.get("goal_space") or "random")
     return ckpt, setup, env
 
@@ -148,7 +148,9 @@ def refit(name: str, gv_cfg: GoalValueConfig, progress: bool = True,
     _, _, env_eval = _resample_env(name, gv_cfg.length, EVAL_SPLIT)
     report = {**goal_value_report(env_eval, params, gv_cfg, setup.gamma, activation, sample,
                                   eval_episodes, eval_seed), "layout_split": EVAL_SPLIT}
-    meta["config"] = {**meta.get("config", {}), "goal_value": C.to_dict(gv_cfg)}
+    config = meta.get("config", {})
+    meta["config"] = {**config, "goal_value": C.to_dict(gv_cfg),  # what this 𝒱 was fitted on
+                      "env": {**config.get("env", {}), "value_config": dict(env_overrides)}}
     meta["goal_value_input"] = gv_cfg.spec.to_dict()
     meta["networks"] = {**meta.get("networks", {}),
                         "goal_value": ck.layer_widths(params["goal_value"])}
@@ -194,7 +196,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         print(_summary(evaluate(args.agent, gv_cfg, args.eval_episodes)))
         return
     command = " ".join(["python -m gcrl_ltl.goal_values.refit", args.agent, *args.overrides,
-                        *(f"--env {shlex.quote(e)}" for e in args.env)])
+                        *(f"--env {shlex.quote(e)}" for e in args.env),
+                        f"--eval-episodes {args.eval_episodes}"])
     try:  # what the env must offer (goal_places) is checked before the first round
         params, meta = refit(args.agent, gv_cfg, eval_episodes=args.eval_episodes,
                              command=command, env_overrides=env_overrides)
