@@ -66,7 +66,9 @@ def print_row(family: str, ours: list[float], ablation: list[float], seconds: fl
 
 
 def merge(paths: list[str]) -> None:
-    """Print the table of several ``--save`` files: each row pools their agents."""
+    """Print the table of several ``--save`` files: each φ's row pools the agents of every
+    file that has it (files of other seeds, or of other φ run apart; one agent twice in a
+    row is refused)."""
     runs = []
     for path in paths:
         try:
@@ -82,12 +84,15 @@ def merge(paths: list[str]) -> None:
     if len(settings) > 1:
         sys.exit(f"table2_ant: the files differ in (episodes, seed): {sorted(settings)}")
     (episodes, seed), = settings
-    print_header([a for r in runs for a in r["agents"]], episodes, seed,
-                 ", ".join(sorted({r["device"] for r in runs})))
-    for family in runs[0]["rows"]:
-        rows = [r["rows"].get(family) for r in runs]
-        if any(row is None for row in rows):
-            continue
+    agents = list(dict.fromkeys(a for r in runs for a in r["agents"]))
+    print_header(agents, episodes, seed, ", ".join(sorted({r["device"] for r in runs})))
+    families = dict.fromkeys(f for r in runs for f in r["rows"])
+    for family in sorted(families, key=lambda f: (f not in FAMILIES, f)):
+        having = [r for r in runs if family in r["rows"]]
+        pooled = [a for r in having for a in r["agents"]]
+        if len(set(pooled)) < len(pooled):
+            sys.exit(f"table2_ant: {family} has agent(s) twice: {sorted(pooled)}")
+        rows = [r["rows"][family] for r in having]
         print_row(family, [x for row in rows for x in row["ours"]],
                   [x for row in rows for x in row["ablation"]],
                   sum(row["seconds"] for row in rows))
