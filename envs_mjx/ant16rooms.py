@@ -691,9 +691,12 @@ SUBGOAL_BUDGET = 1000
 """Env steps per sub-goal in the paper's evaluation (App. E.1)."""
 _FREE_ROOMS = tuple((r, c) for r in range(ROOMS) for c in range(ROOMS)
                     if (r, c) not in OBSTACLE_ROOMS)
-"""The 14 rooms whose centre the ant can reach: 𝒱's fit starts its episodes in each alike,
-so that legs leave every room (listing `START_ROOM` 13 times, half the episodes, made
-φ1 better and φ2 worse over three seeds: docs/ant16rooms.md, *Drawn actions*)."""
+"""The 14 rooms whose centre the ant can reach."""
+_VALUE_START_ROOMS = (START_ROOM,) * (len(_FREE_ROOMS) - 1) + tuple(
+    rc for rc in _FREE_ROOMS if rc != START_ROOM)
+"""Where 𝒱's fit starts its episodes: half of them in `START_ROOM`, whose legs are every
+task's first step, the other half alike in the 13 other free rooms, so that legs leave
+every room (docs/ant16rooms.md, *A 𝒱 fitted on more legs*)."""
 _REACHABLE = tuple(f"room_{r}_{c}" for r, c in _FREE_ROOMS)
 """Their propositions, in the order of `PROPOSITIONS`: the goals GCSL draws."""
 _DRAWN_ACTIONS = {
@@ -703,17 +706,20 @@ _DRAWN_ACTIONS = {
     # the behaviour repeats its action with probability 0.75; only drawn actions are imitated
     "gcsl.action_persistence": 0.75, "gcsl.decision_tuples": True,
     "gcsl.total_steps": 6_912_000,
-    # 𝒱 fitted after training on the returns of the legs the agent drives from every room
+    # 𝒱 fitted after training on the returns of 6144 episodes of legs the agent drives,
+    # half of them from the start room
     "gcsl.goal_value_fit": "legs", "goal_value.input": "goal_places",
     "goal_value.head": "sigmoid", "goal_value.query": "leg", "goal_value.target": "return",
     "goal_value.rule": "policy_mode", "goal_value.gamma": 0.99,
     "goal_value.first_step": "goal_value", "goal_value.reach_within": 500,
-    "goal_value.loss": "bce", "goal_value.num_envs": 256, "goal_value.rounds": 8,
-    "goal_value.states_per_leg": 4, "env.value_config.start_rooms": _FREE_ROOMS,
+    "goal_value.loss": "bce", "goal_value.num_envs": 1024, "goal_value.rounds": 6,
+    "goal_value.states_per_leg": 4, "env.value_config.start_rooms": _VALUE_START_ROOMS,
 }
-"""The GPU preset's recipe (docs/ant16rooms.md, *Drawn actions*): on an H200, three
-training seeds reached a random room from the start by the policy's mode in 0.35 / 0.33 /
-0.40 of 512 episodes, against 0.11 without persistence and decision tuples."""
+"""The GPU preset's recipe (docs/ant16rooms.md, *Drawn actions* and *A 𝒱 fitted on more
+legs*): on an H200, three training seeds reached a random room from the start by the
+policy's mode in 0.35 / 0.33 / 0.40 of 512 episodes, against 0.11 without persistence and
+decision tuples, and with this 𝒱 the planned route beats the random one on each of φ1–φ8
+(mean of the three seeds)."""
 
 
 def _ant_preset(num_envs: int, buffer_size: int, eval_envs: int, primitives: str,
@@ -783,7 +789,7 @@ SPEC = EnvSpec(
     layout=_layout,
     draw="gcrl_ltl.rendering.plotting:plot_ant16rooms",
     skills=ANT_SKILLS,
-    shipped_agent="ant16rooms_gpu",  # the GPU preset's agent, seed 2 (docs/ant16rooms.md)
+    shipped_agent="ant16rooms_gpu",  # the GPU preset's agent, seed 0 (docs/ant16rooms.md)
 )
 """Ant-16rooms for the rest of the project (`envs_mjx.spec`). φ8 counts as a success
 after two completed loops: three accepting visits (the first arrival at (2,0) or (0,2)
