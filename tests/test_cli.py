@@ -204,6 +204,10 @@ def test_run_output_is_worded_for_the_kind_of_task():
     assert finite[1] == "episode 1: no success (violated after 75 steps)"
     assert finite[-1].startswith("success rate 0.500, mean steps to success 7.0")
     assert "seed 3" in finite[-1] and not any("accepting" in line for line in finite)
+    assert "discounted return 0.25 " in finite[-1]
+    long = _result(_plan(), [True, False], [900, -1], [1, -1], [70, 0])
+    long.mean_discounted_return = 0.99 ** 900 / 2  # the Ant's legs: not printed as 0.000
+    assert "discounted return 5.9e-05 " in report(long, seed=0)[-1]
     assert not any("ended" in line for line in finite)
     fell = report(_result(_plan(), [True, False], [7, -1], [1, 0], [70, 0], ended=[-1, 12]), 0)
     assert fell[1] == ("episode 1: no success (undecided after 12 steps, when the env ended "

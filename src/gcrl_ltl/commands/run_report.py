@@ -95,7 +95,7 @@ def report(result: Any, seed: int) -> list[str]:
         steps = np.asarray(result.steps)[np.asarray(result.success, bool)]
         mean_steps = f"{steps.mean():.1f}" if steps.size else "-"
         lines.append(f"success rate {result.success_rate:.3f}, mean steps to success "
-                     f"{mean_steps}, discounted return {result.mean_discounted_return:.3f} "
+                     f"{mean_steps}, discounted return {result.mean_discounted_return:.3g} "
                      f"{over}")
     elif kind == "repeat":
         lines.append(f"rounds per episode {visits.mean():.2f} (median {np.median(visits):g}), "
