@@ -1,7 +1,7 @@
 """Table 2: φ1–φ8 on Ant-16rooms, the planned agent against the random-path ablation.
 
     python scripts/table2_ant.py [--agents ant16rooms [PATH ...]] [--episodes 200] [--seed 0]
-        [--save rows.json]
+        [--save rows.json] [--jobs 4]
     python scripts/table2_ant.py --merge seed0.json seed1.json seed2.json
 
 φ1–φ8 are App. E.1/F of the paper (the ``paper`` suite of the ant16rooms spec).
@@ -16,24 +16,32 @@ ablation (App. F.3) follows a uniformly random accepting lasso. With several
 the paper reports three seeds. Paper: Ours 0.857–0.967, Ablation 0.533–0.722.
 
 ``--save`` writes every agent's success rates to a JSON file; ``--merge`` prints the
-table of several such files (seeds evaluated in separate processes or on separate
-machines) without running anything.
+table of several such files (seeds or φ evaluated in separate processes or on separate
+machines) without running anything. ``--jobs N`` runs the φ in N processes at once, one
+φ each, and prints each row as its process ends: on a GPU, whose small batches leave it
+mostly idle, four at once took 15 min of wall time for rows that took 37 min one after
+the other (H200, three agents, 200 episodes); on a 2-core CPU it gains nothing.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import jax
 
+from gcrl_ltl.acting import agent_envs
 from gcrl_ltl.acting.agent import LTLAgent
 from gcrl_ltl.evaluation.suites import family_success, suites
 from gcrl_ltl.evaluation.tables import mean_sd
 from gcrl_ltl.evaluation.tasks import FAMILIES, sample_tasks
+from gcrl_ltl.training.checkpoint import read_metadata
 
 PAPER = {  # Table 2: Ours, Ablation (means over 3 seeds)
     "ant16_phi1": (0.967, 0.722), "ant16_phi2": (0.925, 0.713), "ant16_phi3": (0.935, 0.667),
@@ -65,10 +73,8 @@ def print_row(family: str, ours: list[float], ablation: list[float], seconds: fl
           flush=True)
 
 
-def merge(paths: list[str]) -> None:
-    """Print the table of several ``--save`` files: each φ's row pools the agents of every
-    file that has it (files of other seeds, or of other φ run apart; one agent twice in a
-    row is refused)."""
+def read_saved(paths: list[str]) -> list[dict]:
+    """The ``--save`` files at ``paths`` (exits with one line on a bad file)."""
     runs = []
     for path in paths:
         try:
@@ -80,22 +86,85 @@ def merge(paths: list[str]) -> None:
         if missing:
             sys.exit(f"table2_ant: {path} is not a --save file (missing {', '.join(missing)})")
         runs.append(run)
+    return runs
+
+
+def combine(runs: list[dict]) -> dict:
+    """One ``--save`` record of several: each φ's row pools the agents of every run that
+    has it (runs of other seeds, or of other φ run apart; one agent twice in a row is
+    refused)."""
     settings = {(r["episodes"], r["seed"]) for r in runs}
     if len(settings) > 1:
         sys.exit(f"table2_ant: the files differ in (episodes, seed): {sorted(settings)}")
     (episodes, seed), = settings
-    agents = list(dict.fromkeys(a for r in runs for a in r["agents"]))
-    print_header(agents, episodes, seed, ", ".join(sorted({r["device"] for r in runs})))
     families = dict.fromkeys(f for r in runs for f in r["rows"])
+    rows = {}
     for family in sorted(families, key=lambda f: (f not in FAMILIES, f)):
         having = [r for r in runs if family in r["rows"]]
         pooled = [a for r in having for a in r["agents"]]
         if len(set(pooled)) < len(pooled):
             sys.exit(f"table2_ant: {family} has agent(s) twice: {sorted(pooled)}")
-        rows = [r["rows"][family] for r in having]
-        print_row(family, [x for row in rows for x in row["ours"]],
-                  [x for row in rows for x in row["ablation"]],
-                  sum(row["seconds"] for row in rows))
+        parts = [r["rows"][family] for r in having]
+        rows[family] = {key: [x for part in parts for x in part[key]]
+                        for key in ("ours", "ablation")}
+        rows[family]["seconds"] = sum(part["seconds"] for part in parts)
+    return {"agents": list(dict.fromkeys(a for r in runs for a in r["agents"])),
+            "episodes": episodes, "seed": seed,
+            "device": ", ".join(sorted({r["device"] for r in runs})), "rows": rows}
+
+
+def print_table(saved: dict) -> None:
+    print_header(saved["agents"], saved["episodes"], saved["seed"], saved["device"])
+    for family, row in saved["rows"].items():
+        print_row(family, row["ours"], row["ablation"], row["seconds"])
+
+
+def merge(paths: list[str]) -> None:
+    """Print the table of several ``--save`` files (:func:`combine`)."""
+    print_table(combine(read_saved(paths)))
+
+
+def write_saved(saved: dict, path: str) -> None:
+    """Atomic write of a ``--save`` record: a run cut short keeps what it had."""
+    tmp = Path(path).with_suffix(".tmp")
+    tmp.write_text(json.dumps(saved, indent=1))
+    tmp.replace(path)
+
+
+def run_in_processes(args: argparse.Namespace, families: tuple[str, ...]) -> dict:
+    """Each φ in a process of its own, ``args.jobs`` at once (this script with one
+    ``--specs`` and a ``--save`` in a temporary folder); the rows print as they end.
+    The children do not preallocate GPU memory, so that several share one card."""
+    env = {**os.environ, "XLA_PYTHON_CLIENT_PREALLOCATE": "false"}
+    with tempfile.TemporaryDirectory(prefix="table2_ant_") as tmp:
+        pending, running, done = list(families), {}, []
+        while pending or running:
+            while pending and len(running) < args.jobs:
+                family = pending.pop(0)
+                save = str(Path(tmp) / f"{family}.json")
+                log = open(Path(tmp) / f"{family}.log", "w")  # noqa: SIM115 (closed below)
+                cmd = [sys.executable, __file__, "--agents", *args.agents, "--episodes",
+                       str(args.episodes), "--seed", str(args.seed), "--specs", family,
+                       "--save", save]
+                running[family] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
+                                                    env=env), log, save)
+            time.sleep(0.5)
+            for family, (proc, log, save) in list(running.items()):
+                if proc.poll() is None:
+                    continue
+                log.close()
+                del running[family]
+                if proc.returncode != 0:
+                    for other, _, _ in running.values():
+                        other.kill()
+                    tail = Path(log.name).read_text().strip().splitlines()[-5:]
+                    sys.exit(f"table2_ant: {family} failed (exit {proc.returncode}):\n"
+                             + "\n".join(tail))
+                (run,) = read_saved([save])
+                row = run["rows"][family]
+                print_row(family, row["ours"], row["ablation"], row["seconds"])
+                done.append(run)
+        return combine(done)
 
 
 def main() -> None:
@@ -107,6 +176,8 @@ def main() -> None:
     parser.add_argument("--specs", nargs="+", default=None,
                         help="families to run (default: the paper suite, φ1–φ8)")
     parser.add_argument("--save", default=None, help="write the success rates to this JSON")
+    parser.add_argument("--jobs", type=int, default=1,
+                        help="run the φ in this many processes at once (for a GPU)")
     parser.add_argument("--merge", nargs="+", default=None, metavar="JSON",
                         help="print the table of these --save files instead of running")
     args = parser.parse_args()
@@ -115,10 +186,27 @@ def main() -> None:
         return
     if args.episodes < 1:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
+    if args.jobs < 1:
+        parser.error(f"--jobs must be >= 1, got {args.jobs}")
     families = tuple(args.specs or suites("ant16rooms")["paper"])
     unknown = [f for f in families if f not in FAMILIES]
     if unknown:
         parser.error(f"unknown --specs {unknown}; known: {sorted(suites('ant16rooms')['paper'])}")
+    try:  # a bad name or file: one line, before any process starts
+        for name in args.agents:
+            env_name = read_metadata(agent_envs.resolve(name)).get("env_name")
+            if env_name != "ant16rooms":
+                raise ValueError(f"{name} is an agent of {env_name!r}, not of ant16rooms")
+    except (FileNotFoundError, ValueError) as err:
+        parser.error(str(err).strip('"'))
+    if args.jobs > 1 and len(families) > 1:
+        print(f"# {len(families)} φ in {min(args.jobs, len(families))} processes at once; "
+              "each row prints as its process ends", flush=True)
+        saved = run_in_processes(args, families)
+        print_table(saved)
+        if args.save:
+            write_saved(saved, args.save)
+        return
     agents = [LTLAgent.load(a) for a in args.agents]
     device = str(jax.devices()[0])
     print_header(args.agents, args.episodes, args.seed, device)
@@ -132,9 +220,7 @@ def main() -> None:
         print_row(family, ours, ablation, seconds)
         saved["rows"][family] = {"ours": ours, "ablation": ablation, "seconds": seconds}
         if args.save:  # after every row: a run cut short keeps what it finished
-            tmp = Path(args.save).with_suffix(".tmp")
-            tmp.write_text(json.dumps(saved, indent=1))
-            tmp.replace(args.save)
+            write_saved(saved, args.save)
 
 
 if __name__ == "__main__":

@@ -43,3 +43,28 @@ def test_merge_refuses_one_agent_twice_in_a_row(tmp_path):
     b = _save(tmp_path / "b.json", ["s0"], {"ant16_phi1": ([0.0], [0.5])})
     with pytest.raises(SystemExit, match="ant16_phi1 has agent"):
         table2_ant.merge([a, b])
+
+
+def test_jobs_run_each_phi_in_its_own_process_with_the_same_numbers(tmp_path, monkeypatch,
+                                                                     capsys):
+    save = tmp_path / "t2.json"
+    monkeypatch.setattr("sys.argv", ["table2_ant.py", "--agents", "ant16rooms_cpu",
+                                     "--episodes", "2", "--specs", "ant16_phi1", "ant16_phi2",
+                                     "--jobs", "2", "--save", str(save)])
+    table2_ant.main()
+    saved = json.loads(save.read_text())
+    assert list(saved["rows"]) == ["ant16_phi1", "ant16_phi2"]
+    assert saved["agents"] == ["ant16rooms_cpu"] and saved["episodes"] == 2
+    from gcrl_ltl.acting.agent import LTLAgent
+
+    agent = LTLAgent.load("ant16rooms_cpu")
+    assert saved["rows"]["ant16_phi1"]["ablation"] == [
+        table2_ant.success_rate(agent, "ant16_phi1", 2, 0, True)]
+    assert "processes at once" in capsys.readouterr().out
+
+
+def test_bad_agents_are_refused_in_one_line(monkeypatch, capsys):
+    monkeypatch.setattr("sys.argv", ["table2_ant.py", "--agents", "letters", "--jobs", "2"])
+    with pytest.raises(SystemExit):
+        table2_ant.main()
+    assert "letters is an agent of 'letters', not of ant16rooms" in capsys.readouterr().err
