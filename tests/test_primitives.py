@@ -257,6 +257,21 @@ def test_committed_ant_primitives_move():
     assert env.action_size == (16 if meta["action_set"] == "mixes" else 4)
 
 
+def test_velocity_summary_averages_the_directional_commands():
+    per = {"none": {"v_dir": 0.0, "v_perp_abs": 0.9, "done": 1.0},           # no direction:
+           "up+down": {"v_dir": 0.0, "v_perp_abs": 0.8, "done": 1.0},        # left out
+           "up": {"v_dir": 1.0, "v_perp_abs": 0.2, "done": 0.0},
+           "down+left": {"v_dir": 2.0, "v_perp_abs": 0.4, "done": 0.5},
+           "up+down+left": {"v_dir": 3.0, "v_perp_abs": 0.6, "done": 0.25}}  # moves +y
+    summary = P.summarize_velocities(per)
+    assert summary == {"commands": 3, "v_dir": 2.0, "v_perp_abs": 0.4, "done": 0.25,
+                       "done_max": 0.5}
+    with pytest.raises(ValueError, match="no command with a direction"):
+        P.summarize_velocities({"none": per["none"], "left+right": per["up+down"]})
+    with pytest.raises(ValueError, match="unknown direction"):
+        P.summarize_velocities({"up+sideways": per["up"]})
+
+
 def test_skill_ppo_config():
     cfg = P.skill_ppo_config(ZONE_SKILLS, seed=3)
     assert cfg.total_steps == 4_000_000 and cfg.policy_hidden == (64, 64) and cfg.seed == 3

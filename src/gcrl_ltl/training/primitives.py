@@ -488,6 +488,43 @@ def evaluate_primitives(policy: nn.Params, skills: SkillSpec, env: Env, steps: i
     return out
 
 
+def summarize_velocities(per_command: dict[str, dict[str, float]]) -> dict[str, float]:
+    """The mean over the commands that have a direction of one `evaluate_primitives` entry.
+
+    Args:
+        per_command: ``{name: {"v_dir", "v_perp_abs", "done"}}`` (one warm-up's results).
+
+    Returns:
+        ``{"commands": n, "v_dir", "v_perp_abs", "done" (means over the n), "done_max"}``:
+        how fast the directional commands move, how much they drift sideways, and the
+        share of runs that ended (the Ant fell) within the evaluation, on average and for
+        the worst command.
+
+    Raises:
+        ValueError: no command of ``per_command`` has a direction.
+    """
+    rows = [v for name, v in per_command.items()
+            if command_axis(jnp.asarray(_command_of(name))).any()]
+    if not rows:
+        raise ValueError(f"no command with a direction among {sorted(per_command)}")
+
+    def mean(key: str) -> float:
+        return round(float(np.mean([r[key] for r in rows])), 4)
+
+    return {"commands": len(rows), "v_dir": mean("v_dir"), "v_perp_abs": mean("v_perp_abs"),
+            "done": mean("done"), "done_max": round(float(max(r["done"] for r in rows)), 4)}
+
+
+def _command_of(name: str) -> np.ndarray:
+    """float32[4]: the normalised command named ``"up+left"``, ``"none"``... (`command_names`)."""
+    parts = [] if name == "none" else name.split("+")
+    unknown = set(parts) - set(DIRECTIONS)
+    if unknown:
+        raise ValueError(f"unknown direction(s) {sorted(unknown)} in command {name!r}")
+    w = np.array([float(d in parts) for d in DIRECTIONS], np.float32)
+    return w / max(w.sum(), 1.0)
+
+
 def save_primitives(path: str | Path, policy: nn.Params, skills: SkillSpec, env: Env,
                     metadata: dict[str, Any]) -> Path:
     """Writes the policy with `gcrl_ltl.training.checkpoint` (``<path>.npz`` + ``<path>.json``)."""
@@ -591,7 +628,8 @@ def main(argv: list[str] | None = None) -> None:
     runs = [(t, "command") for t in args.eval_temperatures]
     if runs and len(commands) > len(DIRECTIONS):
         runs.append((1.0, "torque"))
-    velocities = {}
+    velocities: dict[str, Any] = {}
+    summaries: dict[str, Any] = {}
     for t, mix in runs:
         per_warmup = evaluate_primitives(policy, skills, env, args.eval_steps, (0, 50),
                                          args.eval_envs, temperature=t, commands=commands,
@@ -600,8 +638,14 @@ def main(argv: list[str] | None = None) -> None:
         velocities.update({f"{tag}temperature_{t}_from_step_{w}": v
                            for w, v in per_warmup.items()})
         print(json.dumps({f"{tag}temperature_{t}": per_warmup}, indent=1), flush=True)
+        summary = summarize_velocities(per_warmup[50])
+        summaries[f"{tag}temperature_{t}_from_step_50"] = summary
+        print(f"{tag}temperature {t}: the {summary['commands']} directional commands move at "
+              f"{summary['v_dir']:.2f} m/s along their axis, drift {summary['v_perp_abs']:.2f} "
+              f"m/s, and {100 * summary['done']:.1f} % of the runs end within {args.eval_steps} "
+              f"steps (worst command {100 * summary['done_max']:.1f} %)", flush=True)
     if runs:
-        meta.update(velocities=velocities, evaluation=(
+        meta.update(velocities=velocities, velocity_summary=summaries, evaluation=(
             f"{args.eval_steps} steps from env.reset on {device}, {args.eval_envs} starts per "
             "command, deterministic actions; torque_mix_*: mixes as weighted sums of the "
             "single primitives' actions"))
