@@ -1,7 +1,7 @@
 """Table 2: φ1–φ8 on Ant-16rooms, the planned agent against the random-path ablation.
 
     python scripts/table2_ant.py [--agents ant16rooms [PATH ...]] [--episodes 200] [--seed 0]
-        [--save rows.json] [--jobs 4]
+        [--save rows.json] [--jobs 4] [--primitive-temperature T]
     python scripts/table2_ant.py --merge seed0.json seed1.json seed2.json
 
 φ1–φ8 are App. E.1/F of the paper (the ``paper`` suite of the ant16rooms spec).
@@ -21,6 +21,8 @@ machines) without running anything. ``--jobs N`` runs the φ in N processes at o
 φ each, and prints each row as its process ends: on a GPU, whose small batches leave it
 mostly idle, four at once took 15 min of wall time for rows that took 37 min one after
 the other (H200, three agents, 200 episodes); on a 2-core CPU it gains nothing.
+``--primitive-temperature T`` acts every agent's primitives at action scale T instead of
+the one it was trained with (files of different T are not merged).
 """
 
 from __future__ import annotations
@@ -59,9 +61,12 @@ def success_rate(agent: LTLAgent, family: str, episodes: int, seed: int,
     return float(family_success(fam, result)[0].mean())
 
 
-def print_header(agents: list[str], episodes: int, seed: int, device: str) -> None:
+def print_header(agents: list[str], episodes: int, seed: int, device: str,
+                 primitive_temperature: float | None = None) -> None:
+    acting = ("" if primitive_temperature is None
+              else f", primitives acted at temperature {primitive_temperature}")
     print(f"# Table 2 (Ant-16rooms): agents {', '.join(agents)}, {episodes} episodes "
-          f"per spec, seed {seed}, device {device}")
+          f"per spec, seed {seed}, device {device}{acting}")
     print(f"{'spec':<12} {'budget':>6} {'ours':>15} {'ablation':>15} {'paper ours':>10} "
           f"{'paper abl.':>10} {'seconds':>8}")
 
@@ -93,10 +98,11 @@ def combine(runs: list[dict]) -> dict:
     """One ``--save`` record of several: each φ's row pools the agents of every run that
     has it (runs of other seeds, or of other φ run apart; one agent twice in a row is
     refused)."""
-    settings = {(r["episodes"], r["seed"]) for r in runs}
+    settings = {(r["episodes"], r["seed"], r.get("primitive_temperature")) for r in runs}
     if len(settings) > 1:
-        sys.exit(f"table2_ant: the files differ in (episodes, seed): {sorted(settings)}")
-    (episodes, seed), = settings
+        sys.exit("table2_ant: the files differ in (episodes, seed, primitive temperature): "
+                 f"{sorted(settings, key=str)}")
+    (episodes, seed, temperature), = settings
     families = dict.fromkeys(f for r in runs for f in r["rows"])
     rows = {}
     for family in sorted(families, key=lambda f: (f not in FAMILIES, f)):
@@ -109,12 +115,13 @@ def combine(runs: list[dict]) -> dict:
                         for key in ("ours", "ablation")}
         rows[family]["seconds"] = sum(part["seconds"] for part in parts)
     return {"agents": list(dict.fromkeys(a for r in runs for a in r["agents"])),
-            "episodes": episodes, "seed": seed,
+            "episodes": episodes, "seed": seed, "primitive_temperature": temperature,
             "device": ", ".join(sorted({r["device"] for r in runs})), "rows": rows}
 
 
 def print_table(saved: dict) -> None:
-    print_header(saved["agents"], saved["episodes"], saved["seed"], saved["device"])
+    print_header(saved["agents"], saved["episodes"], saved["seed"], saved["device"],
+                 saved.get("primitive_temperature"))
     for family, row in saved["rows"].items():
         print_row(family, row["ours"], row["ablation"], row["seconds"])
 
@@ -146,6 +153,8 @@ def run_in_processes(args: argparse.Namespace, families: tuple[str, ...]) -> dic
                 cmd = [sys.executable, __file__, "--agents", *args.agents, "--episodes",
                        str(args.episodes), "--seed", str(args.seed), "--specs", family,
                        "--save", save]
+                if args.primitive_temperature is not None:
+                    cmd += ["--primitive-temperature", str(args.primitive_temperature)]
                 running[family] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
                                                     env=env), log, save)
             time.sleep(0.5)
@@ -178,6 +187,9 @@ def main() -> None:
     parser.add_argument("--save", default=None, help="write the success rates to this JSON")
     parser.add_argument("--jobs", type=int, default=1,
                         help="run the φ in this many processes at once (for a GPU)")
+    parser.add_argument("--primitive-temperature", type=float, default=None, metavar="T",
+                        help="act the agents' primitives at this action scale (default: "
+                             "each agent's own)")
     parser.add_argument("--merge", nargs="+", default=None, metavar="JSON",
                         help="print the table of these --save files instead of running")
     args = parser.parse_args()
@@ -188,6 +200,8 @@ def main() -> None:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
     if args.jobs < 1:
         parser.error(f"--jobs must be >= 1, got {args.jobs}")
+    if args.primitive_temperature is not None and not args.primitive_temperature > 0:
+        parser.error(f"--primitive-temperature must be > 0, got {args.primitive_temperature}")
     families = tuple(args.specs or suites("ant16rooms")["paper"])
     unknown = [f for f in families if f not in FAMILIES]
     if unknown:
@@ -207,11 +221,14 @@ def main() -> None:
         if args.save:
             write_saved(saved, args.save)
         return
-    agents = [LTLAgent.load(a) for a in args.agents]
+    acting = ({} if args.primitive_temperature is None
+              else {"primitive_temperature": args.primitive_temperature})
+    agents = [LTLAgent.load(a, **acting) for a in args.agents]
     device = str(jax.devices()[0])
-    print_header(args.agents, args.episodes, args.seed, device)
+    print_header(args.agents, args.episodes, args.seed, device, args.primitive_temperature)
     saved = {"agents": args.agents, "episodes": args.episodes, "seed": args.seed,
-             "device": device, "rows": {}}
+             "primitive_temperature": args.primitive_temperature, "device": device,
+             "rows": {}}
     for family in families:
         start = time.perf_counter()
         ours = [success_rate(a, family, args.episodes, args.seed, False) for a in agents]

@@ -41,6 +41,8 @@ def test_plan_prints_the_lasso_readably(capsys):
     (["plan", "F x", "--props", "a,b"], "unknown proposition x"),
     (["plan", "F a & G !a"], "unsatisfiable"),
     (["plan", "F(a & b)", "--exclusive"], "two propositions"),
+    (["run", "letters", "F a", "--primitive-temperature", "0.5"],
+     "the letters agent acts without primitive skills"),
 ])
 def test_user_errors_are_one_line_and_exit_2(capsys, argv, message):
     rc, out, err = run(capsys, *argv)

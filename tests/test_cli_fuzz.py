@@ -201,10 +201,11 @@ def sandbox(tmp_path, monkeypatch, agents):
     load = agent_cli._load_agent
 
     @functools.wraps(load)
-    def cached(name):
-        if name not in agents:
-            agents[name] = load(name)
-        return agents[name]
+    def cached(name, primitive_temperature=None):
+        key = (name, primitive_temperature)
+        if key not in agents:
+            agents[key] = load(name, primitive_temperature)
+        return agents[key]
 
     monkeypatch.setattr(agent_cli, "_load_agent", cached)
     return tmp_path

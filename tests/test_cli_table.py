@@ -168,8 +168,10 @@ def test_bad_input_is_one_line_with_its_exit_status(argv, status, line, workspac
     load = agent_cli._load_agent
 
     @functools.wraps(load)
-    def cached(name):  # the shipped agent once for the whole table
-        return shipped_agent if name == "letters" else load(name)
+    def cached(name, primitive_temperature=None):  # the shipped agent once for the table
+        if name == "letters" and primitive_temperature is None:
+            return shipped_agent
+        return load(name, primitive_temperature)
 
     monkeypatch.setattr(agent_cli, "_load_agent", cached)
     argv = [a.replace("{tmp}", str(workspace)).replace("{file}", str(workspace / "a-file"))

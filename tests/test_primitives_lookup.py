@@ -55,6 +55,19 @@ def test_an_agent_acts_through_the_primitives_next_to_it(tmp_path):
     assert setup.env.primitive_params is not None
 
 
+def test_an_agent_acts_its_primitives_at_the_temperature_asked_for():
+    trained = ck.read_metadata(SHIPPED / "ant16rooms_gpu.npz")["config"]["env"][
+        "primitive_temperature"]
+    _, own = agent_envs.load("ant16rooms")
+    _, colder = agent_envs.load("ant16rooms", primitive_temperature=0.5)
+    assert own.env.temperature == trained != 0.5
+    assert colder.env.temperature == 0.5
+    with pytest.raises(ValueError, match="must be > 0"):
+        agent_envs.load("ant16rooms", primitive_temperature=0.0)
+    with pytest.raises(ValueError, match="acts without primitive skills"):
+        agent_envs.load("letters", primitive_temperature=0.5)
+
+
 def test_an_env_name_without_a_checkpoint_stands_for_its_shipped_agent(tmp_path):
     assert agent_envs.resolve("ant16rooms") == SHIPPED / "ant16rooms_gpu.npz"
     assert agent_envs.resolve("zones") == SHIPPED / "zones.npz"  # its own name first

@@ -14,9 +14,10 @@ table2_ant = importlib.util.module_from_spec(_SPEC)
 _SPEC.loader.exec_module(table2_ant)
 
 
-def _save(path: Path, agents: list[str], rows: dict[str, tuple[list, list]]) -> str:
+def _save(path: Path, agents: list[str], rows: dict[str, tuple[list, list]],
+          **fields) -> str:
     path.write_text(json.dumps({
-        "agents": agents, "episodes": 10, "seed": 0, "device": "cpu",
+        "agents": agents, "episodes": 10, "seed": 0, "device": "cpu", **fields,
         "rows": {f: {"ours": o, "ablation": a, "seconds": 1.0} for f, (o, a) in rows.items()}}))
     return str(path)
 
@@ -45,6 +46,20 @@ def test_merge_refuses_one_agent_twice_in_a_row(tmp_path):
         table2_ant.merge([a, b])
 
 
+def test_merge_keeps_apart_runs_at_other_primitive_temperatures(tmp_path, capsys):
+    own = _save(tmp_path / "a.json", ["s0"], {"ant16_phi1": ([1.0], [0.5])})  # older file
+    also_own = _save(tmp_path / "b.json", ["s1"], {"ant16_phi1": ([0.5], [0.5])},
+                     primitive_temperature=None)
+    colder = _save(tmp_path / "c.json", ["s2"], {"ant16_phi1": ([0.0], [0.5])},
+                   primitive_temperature=0.6)
+    table2_ant.merge([own, also_own])
+    assert "temperature" not in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="differ in .episodes, seed, primitive temperature"):
+        table2_ant.merge([own, colder])
+    table2_ant.merge([colder])
+    assert "primitives acted at temperature 0.6" in capsys.readouterr().out
+
+
 def test_jobs_run_each_phi_in_its_own_process_with_the_same_numbers(tmp_path, monkeypatch,
                                                                      capsys):
     save = tmp_path / "t2.json"
@@ -68,3 +83,7 @@ def test_bad_agents_are_refused_in_one_line(monkeypatch, capsys):
     with pytest.raises(SystemExit):
         table2_ant.main()
     assert "letters is an agent of 'letters', not of ant16rooms" in capsys.readouterr().err
+    monkeypatch.setattr("sys.argv", ["table2_ant.py", "--primitive-temperature", "-0.5"])
+    with pytest.raises(SystemExit):
+        table2_ant.main()
+    assert "--primitive-temperature must be > 0, got -0.5" in capsys.readouterr().err

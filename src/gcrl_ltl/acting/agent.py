@@ -171,7 +171,11 @@ class LTLAgent:
 
     @classmethod
     def load(cls, name_or_path: str, **env_overrides: Any) -> LTLAgent:
-        """Build an agent from a checkpoint: a shipped name (``"letters"``) or a path."""
+        """Build an agent from a checkpoint: a shipped name (``"letters"``) or a path.
+
+        ``primitive_temperature=T`` acts an agent over primitive skills at action scale T
+        instead of its own (its training's, or its env's ``AgentSettings``); the other
+        keywords change fields of the env config."""
         ckpt, setup = agent_envs.load(name_or_path, **env_overrides)
         return cls(setup, ckpt.params, ckpt.goal_vectors,
                    ckpt.metadata.get("activation", "relu"),

@@ -97,7 +97,7 @@ def drawing(spec: EnvSpec) -> Callable[..., str]:
 def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: float,
               timeout: int, primitives: str | None = None,
               trained_temperature: float = 1.0, primitives_near: str | Path | None = None,
-              **overrides: Any) -> AgentEnv:
+              primitive_temperature: float | None = None, **overrides: Any) -> AgentEnv:
     """The agent's view of environment ``name`` (settings from its spec).
 
     Args:
@@ -111,12 +111,20 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
         trained_temperature: the primitives' action scale in training (the checkpoint's),
             which the agent acts with where its spec names none
             (``AgentSettings.acting_temperature``).
+        primitive_temperature: act the primitives at this scale instead (> 0; only for
+            an agent over primitives).
         **overrides: env config fields to change (e.g. ``layout_pool_seed``). Envs
             with layout splits (``spec.layout_splits``) are evaluated on held-out
             layouts, ``layout_split="test"``, unless this names another split.
     """
     spec = envs_mjx.spec(name)
     settings = spec.agent
+    if primitive_temperature is not None:
+        if not primitives:
+            raise ValueError(f"a primitive temperature was given, but the {name} agent acts "
+                             "without primitive skills")
+        if not primitive_temperature > 0:
+            raise ValueError(f"the primitive temperature must be > 0: {primitive_temperature}")
     if spec.layout_splits:
         overrides = {"layout_split": "test", **overrides}
     base = envs_mjx.make(name, **{**(env_config or {}), **overrides})
@@ -125,7 +133,8 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
 
         env = PrimitiveActionEnv.from_checkpoint(
             base, resolve(primitives, primitives_near),
-            settings.acting_temperature(float(trained_temperature)))
+            settings.acting_temperature(float(trained_temperature))
+            if primitive_temperature is None else float(primitive_temperature))
     else:
         env = base
     combines = bool(primitives) and settings.combine_when_avoiding
@@ -192,8 +201,12 @@ def resolve(name_or_path: str, near: str | Path | None = None) -> Path:
 def load(name_or_path: str, **overrides: Any) -> tuple[Checkpoint, AgentEnv]:
     """Load a checkpoint and build the env it was trained for.
 
+    ``overrides``: env config fields to change, and ``primitive_temperature``
+    (:func:`agent_env`).
+
     Raises:
         FileNotFoundError: no such checkpoint.
+        ValueError: a primitive temperature for an agent without primitives, or not > 0.
         CheckpointMismatchError: the env (after ``overrides``) does not fit the networks.
     """
     path = resolve(name_or_path)

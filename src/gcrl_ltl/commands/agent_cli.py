@@ -42,10 +42,12 @@ def _writable(option: str, path: str) -> None:
         raise CommandError(str(e)) from None
 
 
-def _load_agent(name: str):
-    """The agent of a checkpoint; a missing one is a usage error (exit 2), a damaged or
-    inconsistent file a failure (exit 1). Turns on the persistent compilation cache
-    (:mod:`gcrl_ltl.training.compile_cache`) for the rollout that follows."""
+def _load_agent(name: str, primitive_temperature: float | None = None):
+    """The agent of a checkpoint (its primitives acted at ``primitive_temperature`` where
+    given); a missing one, or a temperature for an agent without primitives, is a usage
+    error (exit 2), a damaged or inconsistent file a failure (exit 1). Turns on the
+    persistent compilation cache (:mod:`gcrl_ltl.training.compile_cache`) for the rollout
+    that follows."""
     from gcrl_ltl.acting import agent_envs
     from gcrl_ltl.acting.agent import LTLAgent
     from gcrl_ltl.training import compile_cache
@@ -57,7 +59,9 @@ def _load_agent(name: str):
         path = agent_envs.resolve(name)
         if path.stem != Path(name).stem:  # an env's name stood for its shipped agent
             print(f"agent: {path.stem}, the shipped agent of {name}")
-        return LTLAgent.load(str(path))
+        if primitive_temperature is None:
+            return LTLAgent.load(str(path))
+        return LTLAgent.load(str(path), primitive_temperature=primitive_temperature)
     except CheckpointMismatchError as e:
         raise CommandFailed(str(e)) from None
     except (FileNotFoundError, ValueError) as e:
@@ -74,6 +78,9 @@ def _common_run_args(parser: argparse.ArgumentParser) -> None:
                              "(0: plan once; default: the env's AgentSettings.replan_every)")
     parser.add_argument("--random-path", action="store_true",
                         help="follow a random accepting lasso (ablation)")
+    parser.add_argument("--primitive-temperature", type=positive, metavar="T",
+                        help="agents over primitive skills (ZoneEnv, the Ant): act them at "
+                             "action scale T (default: the agent's own)")
 
 
 def _batch_size(agent, args: argparse.Namespace) -> int:
@@ -276,7 +283,7 @@ def configure_eval(parser: argparse.ArgumentParser) -> Handler:
     def handler(args: argparse.Namespace) -> int:
         from gcrl_ltl.evaluation.suites import run_table, suite_families
 
-        agent = _load_agent(args.agent)
+        agent = _load_agent(args.agent, args.primitive_temperature)
         try:
             families = suite_families(agent.setup.name, args.suite)
         except ValueError as e:
@@ -314,7 +321,7 @@ def configure_run(parser: argparse.ArgumentParser) -> Handler:
             _check_plot(args.plot)
         if args.video is not None:
             _check_video(args.video)
-        agent = _load_agent(args.agent)
+        agent = _load_agent(args.agent, args.primitive_temperature)
         try:
             if args.video:
                 from gcrl_ltl.rendering.recording import RecordingError, record
