@@ -221,9 +221,8 @@ def main() -> None:
         if args.save:
             write_saved(saved, args.save)
         return
-    acting = ({} if args.primitive_temperature is None
-              else {"primitive_temperature": args.primitive_temperature})
-    agents = [LTLAgent.load(a, **acting) for a in args.agents]
+    agents = [LTLAgent.load(a, primitive_temperature=args.primitive_temperature)
+              for a in args.agents]
     device = str(jax.devices()[0])
     print_header(args.agents, args.episodes, args.seed, device, args.primitive_temperature)
     saved = {"agents": args.agents, "episodes": args.episodes, "seed": args.seed,

@@ -59,8 +59,6 @@ def _load_agent(name: str, primitive_temperature: float | None = None):
         path = agent_envs.resolve(name)
         if path.stem != Path(name).stem:  # an env's name stood for its shipped agent
             print(f"agent: {path.stem}, the shipped agent of {name}")
-        if primitive_temperature is None:
-            return LTLAgent.load(str(path))
         return LTLAgent.load(str(path), primitive_temperature=primitive_temperature)
     except CheckpointMismatchError as e:
         raise CommandFailed(str(e)) from None
