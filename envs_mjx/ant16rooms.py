@@ -780,10 +780,18 @@ SPEC = EnvSpec(
         f"ant16_phi{k}": TaskFamily(
             "fixed", SUBGOAL_BUDGET * _SUBGOALS[k], f"φ{k} (App. E.1)",
             frozen(formula=formula), rounds=3 if k == 8 else 0)
-        for k, formula in _PHI.items()}),
+        for k, formula in _PHI.items()},
+        # to choose among trained agents without looking at Table 2: random sequences of
+        # 2-3 reachable rooms (a term is a choice of two with probability 0.5), one
+        # sub-goal budget each
+        ant16_validation=TaskFamily(
+            "eventually", SUBGOAL_BUDGET * 3, "2-3 random reachable rooms in sequence",
+            frozen(among=_REACHABLE, min_depth=2, max_depth=3, min_conjunctions=1,
+                   max_conjunctions=1, p_disjunction=0.5))),
     suites=frozen(
         paper=tuple(f"ant16_phi{k}" for k in _PHI),
         choices=("ant16_phi1", "ant16_phi2", "ant16_phi3"),
+        validation=("ant16_validation",),
     ),
     position=_position,
     layout=_layout,

@@ -134,3 +134,26 @@ def test_zone_families_shape_and_timeouts():
         assert len(levels) == 2 and len({p for lv in levels for p in lv}) == 4
     for task in sample_tasks("zones_omega_loop", 20, ZONES, 0):
         assert len(ltl.atomic_propositions(ltl.parse(task))) == 3
+
+
+def test_among_restricts_the_propositions_drawn():
+    # `among` keeps a sampler to some of the agent's propositions (the Ant's validation
+    # suite draws only rooms whose centre is reachable); a name the agent lacks is an error.
+    tasks = sample_tasks("partially_ordered", 200, LETTERS, 0, among=tuple("abcde"))
+    used = {p for t in tasks for p in ltl.atomic_propositions(ltl.parse(t))}
+    assert used == set("abcde")
+    with pytest.raises(ValueError, match="among= names z"):
+        sample_tasks("partially_ordered", 1, LETTERS, 0, among=("a", "z"))
+
+
+def test_the_ant_validation_suite_avoids_the_obstacle_rooms():
+    import envs_mjx
+    from envs_mjx import ant16rooms as A
+
+    props = tuple(envs_mjx.make("ant16rooms").propositions)
+    blocked = {f"room_{r}_{c}" for r, c in A.OBSTACLE_ROOMS}
+    tasks = sample_tasks("ant16_validation", 300, props, 0)
+    used = {p for t in tasks for p in ltl.atomic_propositions(ltl.parse(t))}
+    assert blocked & set(props) == blocked and not used & blocked
+    assert len(used) == len(props) - len(blocked)
+    assert {len(sequence_terms(ltl.parse(t))) for t in tasks} == {2, 3}

@@ -201,19 +201,28 @@ def sample_tasks(
       seed: seed of the NumPy generator; the same arguments give the same list,
         and a longer list extends a shorter one.
       **family_params: overrides of the family's parameters (e.g. `max_depth=7`,
-        or `formula=` for "fixed").
+        or `formula=` for "fixed"). `among=(...)`, for any sampler, draws only
+        from those of `props` (e.g. the rooms an agent can reach).
 
     Returns:
       `n` formula strings in Spot syntax.
 
     Raises:
       ValueError: unknown family (the message lists the known ones), or
-        parameters the propositions cannot satisfy.
+        parameters the propositions cannot satisfy, or an `among` naming a
+        proposition not in `props`.
     """
     if family not in FAMILIES:
         raise ValueError(f"unknown task family {family!r}; known: {', '.join(FAMILIES)}")
     spec = FAMILIES[family]
     params = {**spec.params, **family_params}
-    rng = np.random.default_rng(seed)
+    among = params.pop("among", None)
     props = tuple(props)
+    if among is not None:
+        unknown = [p for p in among if p not in props]
+        if unknown:
+            raise ValueError(f"task family {family!r}: among= names {', '.join(unknown)}, "
+                             f"not propositions of the agent ({', '.join(props)})")
+        props = tuple(p for p in props if p in among)
+    rng = np.random.default_rng(seed)
     return [spec.sampler(rng, props, **params) for _ in range(n)]
