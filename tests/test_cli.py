@@ -199,7 +199,7 @@ def test_run_says_when_the_label_model_keeps_the_agent_off_a_letter():
 
 
 def test_run_output_is_worded_for_the_kind_of_task():
-    from gcrl_ltl.commands.run_report import report, task_kind
+    from gcrl_ltl.commands.run_report import report
 
     finite = report(_result(_plan(), [True, False], [7, -1], [1, -1], [70, 0]), seed=3)
     assert finite[0] == "episode 0: success after 7 steps"
@@ -217,13 +217,13 @@ def test_run_output_is_worded_for_the_kind_of_task():
     assert fell[-1].startswith("1 of 2 episode(s) ended by the env before the timeout")
 
     cycle = (_plan().prefix[0],)
-    assert task_kind(_plan(cycle=cycle)) == "repeat"
+    assert _plan(cycle=cycle).kind == "repeat" and _plan().kind == "finite"
     rounds = report(_result(_plan(cycle=cycle), [False] * 2, [-1] * 2, [0, -1], [5, 0]), 0)
     assert rounds[0] == "episode 0: 5 rounds of the cycle completed in 75 steps"
     assert rounds[1].startswith("episode 1: violated")
     assert rounds[-1].startswith("rounds per episode 2.50 (median 2.5), violated 0.500")
 
-    assert task_kind(_plan(hold_stay=2)) == "hold"
+    assert _plan(hold_stay=2).kind == "hold"
     held = report(_result(_plan(hold_stay=2), [True, False], [20, -1], [0, 0], [55, 0]), 0)
     assert held[0] == "episode 0: held b for the last 55 of 75 steps"
     assert held[1] == "episode 1: not holding b at the end of 75 steps"

@@ -30,3 +30,26 @@ def test_the_validation_seed_must_differ_from_the_test_seed():
     with pytest.raises(SystemExit) as e:
         tables.table_main("letters", "paper", "", ["--sigmas", "0.9", "--val-seed", "0"])
     assert e.value.code == 2
+
+
+def test_accepting_visits_are_shown_for_repeating_tasks_only(monkeypatch):
+    # a finite task's accepting visits count the steps after it was done: the table
+    # prints '-' there, and the rounds where the plan cycles
+    import math
+    from types import MappingProxyType
+
+    from gcrl_ltl import LTLAgent
+    from gcrl_ltl.evaluation import suites, tasks
+
+    loop = tasks.Family(tasks.fixed_sampler, MappingProxyType({"formula": "GF a & GF b"}),
+                        75, "letters", "a loop")
+    families = MappingProxyType({**tasks.FAMILIES, "loop": loop})
+    monkeypatch.setattr(tasks, "FAMILIES", families)
+    monkeypatch.setattr(suites, "FAMILIES", families)
+    agent = LTLAgent.load("letters")
+    finite = suites.evaluate_family(agent, "partially_ordered", episodes=8, seed=0)
+    assert math.isnan(finite.accepting_visits)
+    assert suites.format_row(finite).split()[5] == "-"
+    rounds = suites.evaluate_family(agent, "loop", episodes=8, seed=0)
+    assert rounds.accepting_visits >= 1
+    assert float(suites.format_row(rounds).split()[5]) == round(rounds.accepting_visits, 2)

@@ -133,6 +133,19 @@ class Plan:
     start: int = 0
     avoid_margin: float | None = None
 
+    @property
+    def kind(self) -> str:
+        """What a finite episode can show of the task: ``"repeat"`` (a cycle of goals
+        visited forever, ``GF a & GF b``: rounds completed), ``"hold"`` (propositions kept
+        forever at the end, ``FG a``: how long they held) or ``"finite"`` (reaching the
+        accepting node settles it, ``F(a & F b)``, ``!a U b``, ``F a & G !d``: success and
+        steps)."""
+        if self.cycle:
+            return "repeat"
+        if self.hold_stay:
+            return "hold"
+        return "finite"
+
     def describe(self) -> str:
         """A readable multi-line description of the lasso."""
         lines = ["prefix:"]

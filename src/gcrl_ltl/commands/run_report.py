@@ -1,6 +1,6 @@
 """What ``gcrl-ltl run`` prints about a run, worded for the kind of task.
 
-The kind is read from the plan the agent follows (:func:`task_kind`):
+The kind is read from the plan the agent follows (:attr:`planner.Plan.kind`):
 
 * ``"finite"``: the plan ends at an accepting node and stays there (``F(a & F b)``,
   ``!a U b``, ``F a & G !d``). A finite episode can settle it: success and the steps
@@ -22,15 +22,6 @@ import numpy as np
 VERDICTS = {1: "satisfied", 0: "undecided", -1: "violated"}
 SHOWN = 20
 """Episodes listed one per line (the first ones); the summary covers all."""
-
-
-def task_kind(plan: Any) -> str:
-    """``"finite"``, ``"repeat"`` or ``"hold"`` for a :class:`planner.Plan`."""
-    if plan.cycle:
-        return "repeat"
-    if plan.hold_stay:
-        return "hold"
-    return "finite"
 
 
 def _names(mask: int, props: tuple[str, ...]) -> str:
@@ -63,7 +54,7 @@ def report(result: Any, seed: int) -> list[str]:
         seed: the seed the run used (printed).
     """
     plan = result.plans[0]
-    kind = task_kind(plan)
+    kind = plan.kind
     n = len(result.verdicts)
     horizon = result.traces.shape[1] - 1
     verdicts = np.asarray(result.verdicts)

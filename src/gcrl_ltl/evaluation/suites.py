@@ -34,7 +34,8 @@ class FamilyResult:
         timeout: env steps per episode.
         success_rate: fraction satisfied (monitor verdict).
         discounted_return: mean of ``γ^steps`` (0 for unsatisfied episodes).
-        accepting_visits: mean accepting-state visits (progress on ω-formulas).
+        accepting_visits: mean accepting-state visits (progress on ω-formulas); NaN
+            where every task is finite, whose success and steps say it all.
         seconds: wall time of planning + rollout + judging.
         seed: the seed.
     """
@@ -69,8 +70,11 @@ def evaluate_family(agent: Any, family: str, episodes: int = 1000, seed: int = 0
     start = time.perf_counter()
     result = agent.run_tasks(formulas, seed=seed, timeout=timeout, **run_kwargs)
     success, ret = family_success(spec, result)
-    return FamilyResult(family, episodes, timeout, float(success.mean()), ret,
-                        float(result.accepting_visits.mean()), time.perf_counter() - start, seed)
+    finite = not spec.rounds and bool(result.plans) and all(
+        plan.kind == "finite" for plan in result.plans)
+    visits = float("nan") if finite else float(result.accepting_visits.mean())
+    return FamilyResult(family, episodes, timeout, float(success.mean()), ret, visits,
+                        time.perf_counter() - start, seed)
 
 
 def family_success(family: Family, result: Any) -> tuple[np.ndarray, float]:
@@ -103,8 +107,9 @@ HEADER = (f"{'family':<24} {'episodes':>8} {'timeout':>7} {'success':>8} {'disc.
 
 def format_row(r: FamilyResult) -> str:
     """One aligned line of a result table (see :data:`HEADER`)."""
+    visits = "-" if np.isnan(r.accepting_visits) else f"{r.accepting_visits:.2f}"
     return (f"{r.family:<24} {r.episodes:>8d} {r.timeout:>7d} {r.success_rate:>8.3f} "
-            f"{r.discounted_return:>8.3f} {r.accepting_visits:>10.2f} {r.seconds:>8.1f}")
+            f"{r.discounted_return:>8.3f} {visits:>10} {r.seconds:>8.1f}")
 
 
 def run_table(agent: Any, families: Sequence[str], episodes: int = 1000, seed: int = 0,
