@@ -797,7 +797,9 @@ SPEC = EnvSpec(
     layout=_layout,
     draw="gcrl_ltl.rendering.plotting:plot_ant16rooms",
     skills=ANT_SKILLS,
-    shipped_agent="ant16rooms_gpu",  # the GPU preset's agent, seed 0 (docs/ant16rooms.md)
+    # the GPU preset's seed 0 trained alone on an H100: the best mean over Table 2's
+    # φ1–φ8 of the four shipped GPU runs (docs/ant16rooms.md, *The preset alone*)
+    shipped_agent="ant16rooms_gpu_h100",
 )
 """Ant-16rooms for the rest of the project (`envs_mjx.spec`). φ8 counts as a success
 after two completed loops: three accepting visits (the first arrival at (2,0) or (0,2)

@@ -152,7 +152,7 @@ class EnvSpec:
         lidar), for the label model's one network over all propositions
         (`next_labels.per_proposition`); None: only the whole observation.
       shipped_agent: the shipped checkpoint that the env's name stands for where no
-        checkpoint has that name (`gcrl-ltl run ant16rooms ...` runs `ant16rooms_gpu`);
+        checkpoint has that name (`gcrl-ltl run ant16rooms ...` runs `ant16rooms_gpu_h100`);
         None: the checkpoint named as the env, if any.
     """
 

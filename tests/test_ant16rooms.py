@@ -281,12 +281,14 @@ PHI2 = "F((room_0_2 | room_2_0) & F room_2_2)"
 
 @pytest.mark.parametrize("agent_name, formula", [
     ("ant16rooms_gpu", PHI1), ("ant16rooms_gpu_s1", PHI1), ("ant16rooms_gpu_s2", PHI1),
-    ("ant16rooms_gpu", PHI2), ("ant16rooms_gpu_s1", PHI2)])
+    ("ant16rooms_gpu", PHI2), ("ant16rooms_gpu_s1", PHI2),
+    ("ant16rooms_gpu_h100", PHI1), ("ant16rooms_gpu_h100", PHI2)])
 def test_the_gpu_trained_values_route_past_no_obstacle(agent_name, formula):
-    # The shipped training seeds: from noisy starts in room (0, 0) their learned 𝒱 sends
-    # the plans by room (0, 2), not by (2, 0), whose way passes the obstacle of room
-    # (1, 0). Seed 2 sends φ2 by (2, 0) (its −log 𝒱 of the two routes: 8.84 against 8.87),
-    # the one miss (docs/ant16rooms.md, *A 𝒱 fitted on more legs*). Plans only.
+    # The shipped training seeds (and seed 0 retrained alone on an H100): from noisy
+    # starts in room (0, 0) their learned 𝒱 sends the plans by room (0, 2), not by
+    # (2, 0), whose way passes the obstacle of room (1, 0). Seed 2 sends φ2 by (2, 0)
+    # (its −log 𝒱 of the two routes: 8.84 against 8.87), the one miss
+    # (docs/ant16rooms.md, *A 𝒱 fitted on more legs*). Plans only.
     import jax
 
     from gcrl_ltl import LTLAgent
@@ -304,7 +306,7 @@ def test_the_gpu_trained_agent_reaches_a_second_room():
     # 4 trajectories (the 200-episode rates are in docs/ant16rooms.md).
     from gcrl_ltl import LTLAgent
 
-    agent = LTLAgent.load("ant16rooms")  # the env's name stands for ant16rooms_gpu
+    agent = LTLAgent.load("ant16rooms")  # the env's name stands for its shipped agent
     assert agent.setup.env.config.start_rooms == (A.START_ROOM,)  # the paper's start
     result = agent.run(PHI2, episodes=4, seed=0, timeout=2000)
     assert result.success.sum() >= 2, result.success

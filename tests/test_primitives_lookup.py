@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+import envs_mjx
 from gcrl_ltl.acting import agent_envs
 from gcrl_ltl.training import checkpoint as ck
 from gcrl_ltl.training import config as C
@@ -56,7 +57,8 @@ def test_an_agent_acts_through_the_primitives_next_to_it(tmp_path):
 
 
 def test_an_agent_acts_its_primitives_at_the_temperature_asked_for():
-    trained = ck.read_metadata(SHIPPED / "ant16rooms_gpu.npz")["config"]["env"][
+    default = envs_mjx.spec("ant16rooms").shipped_agent
+    trained = ck.read_metadata(SHIPPED / f"{default}.npz")["config"]["env"][
         "primitive_temperature"]
     _, own = agent_envs.load("ant16rooms")
     _, colder = agent_envs.load("ant16rooms", primitive_temperature=0.5)
@@ -69,7 +71,9 @@ def test_an_agent_acts_its_primitives_at_the_temperature_asked_for():
 
 
 def test_an_env_name_without_a_checkpoint_stands_for_its_shipped_agent(tmp_path):
-    assert agent_envs.resolve("ant16rooms") == SHIPPED / "ant16rooms_gpu.npz"
+    default = envs_mjx.spec("ant16rooms").shipped_agent
+    assert default.startswith("ant16rooms_gpu")
+    assert agent_envs.resolve("ant16rooms") == SHIPPED / f"{default}.npz"
     assert agent_envs.resolve("zones") == SHIPPED / "zones.npz"  # its own name first
     _copy("ant16rooms_cpu", tmp_path, "ant16rooms")
     assert agent_envs.resolve("ant16rooms", tmp_path) == tmp_path / "ant16rooms.npz"

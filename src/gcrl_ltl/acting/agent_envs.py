@@ -177,7 +177,7 @@ def resolve(name_or_path: str, near: str | Path | None = None) -> Path:
     checkpoint that names it, e.g. the primitives an agent was trained over, which
     ``gcrl-ltl train ENV --skills`` writes next to it), then among the shipped ones,
     and an environment's name that no checkpoint has stands for the shipped agent its
-    spec names (``EnvSpec.shipped_agent``: ``ant16rooms`` → ``ant16rooms_gpu``).
+    spec names (``EnvSpec.shipped_agent``: ``ant16rooms`` → ``ant16rooms_gpu_h100``).
     """
     p = Path(name_or_path)
     local = [Path(near) / f"{name_or_path}.npz"] if near is not None and p.name == str(p) else []
