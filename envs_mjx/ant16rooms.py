@@ -781,9 +781,9 @@ SPEC = EnvSpec(
             "fixed", SUBGOAL_BUDGET * _SUBGOALS[k], f"φ{k} (App. E.1)",
             frozen(formula=formula), rounds=3 if k == 8 else 0)
         for k, formula in _PHI.items()},
-        # to choose among trained agents without looking at Table 2: random sequences of
-        # 2-3 reachable rooms (a term is a choice of two with probability 0.5), one
-        # sub-goal budget each
+        # other tasks than φ1–φ8: random sequences of 2-3 reachable rooms (a term is a
+        # choice of two with probability 0.5), one sub-goal budget each (at 100 episodes
+        # it ranked the four GPU runs otherwise than Table 2, docs/ant16rooms.md)
         ant16_validation=TaskFamily(
             "eventually", SUBGOAL_BUDGET * 3, "2-3 random reachable rooms in sequence",
             frozen(among=_REACHABLE, min_depth=2, max_depth=3, min_conjunctions=1,
