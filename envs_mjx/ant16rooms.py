@@ -766,8 +766,12 @@ SPEC = EnvSpec(
     description="Ant-16rooms: the MuJoCo Ant in a 4x4-room maze with two obstacles (MJX)",
     # One high-level action = one env step of a mix of the primitives (16 actions); when
     # avoiding, the blocked goal action is taken (a sum of two gaits' torques is no gait).
+    # A GCSL policy parks beside a room's centre, or pushes against a wall by a door, at
+    # a fixed point of its own mode: drawn from the policy after 100 steps (5 s) within
+    # 1 m, it moves on (Table 2 on an H100, docs/ant16rooms.md, *Unstuck*).
     agent=AgentSettings(sigma=0.9, exclusive=True, action_scores="policy",
-                        combine_when_avoiding=False, primitive_temperature=None),
+                        combine_when_avoiding=False, primitive_temperature=None,
+                        unstick=(100, 1.0)),
     presets=frozen(
         ant16rooms=frozen(_ant_preset(num_envs=256, buffer_size=3_000_000, eval_envs=512,
                                       primitives="ant_primitives",

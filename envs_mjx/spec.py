@@ -75,6 +75,12 @@ class AgentSettings:
         zone or room); False where every action moves it elsewhere (LetterWorld's
         cells), and the planner then keeps holds such as `FG a` as a last resort
         (`planner.planning.graph`).
+      unstick: `(window, distance)`: where the agent's position has moved less than
+        `distance` over the last `window` steps while it travels to a target (not in a
+        hold), it draws its actions from the policy, `softmax(score)`, instead of taking
+        the best one, until it moves again (a policy that parks beside a goal, or
+        pushes against a wall next to a door, is at a fixed point of its own mode);
+        None: always the best action.
     """
 
     sigma: float
@@ -86,6 +92,7 @@ class AgentSettings:
     primitive_temperature: float | None = 1.0
     replan_every: int = 0
     can_stay: bool = True
+    unstick: tuple[int, float] | None = None
 
     def acting_temperature(self, trained: float) -> float:
         """The primitives' action scale when acting, for an agent trained at ``trained``."""

@@ -1,7 +1,7 @@
 """Table 2: φ1–φ8 on Ant-16rooms, the planned agent against the random-path ablation.
 
     python scripts/table2_ant.py [--agents ant16rooms [PATH ...]] [--episodes 200] [--seed 0]
-        [--save rows.json] [--jobs 4] [--primitive-temperature T]
+        [--save rows.json] [--jobs 4] [--primitive-temperature T] [--unstick W,D|off]
     python scripts/table2_ant.py --merge seed0.json seed1.json seed2.json
 
 φ1–φ8 are App. E.1/F of the paper (the ``paper`` suite of the ant16rooms spec).
@@ -22,7 +22,9 @@ machines) without running anything. ``--jobs N`` runs the φ in N processes at o
 mostly idle, four at once took 15 min of wall time for rows that took 37 min one after
 the other (H200, three agents, 200 episodes); on a 2-core CPU it gains nothing.
 ``--primitive-temperature T`` acts every agent's primitives at action scale T instead of
-the one it was trained with (files of different T are not merged).
+the one it was trained with, and ``--unstick W,D|off`` sets the stall rule
+(``AgentSettings.unstick``; off: the agent always takes its policy's mode); files of
+different settings are not merged.
 """
 
 from __future__ import annotations
@@ -62,9 +64,11 @@ def success_rate(agent: LTLAgent, family: str, episodes: int, seed: int,
 
 
 def print_header(agents: list[str], episodes: int, seed: int, device: str,
-                 primitive_temperature: float | None = None) -> None:
+                 primitive_temperature: float | None = None,
+                 unstick: str | None = None) -> None:
     acting = ("" if primitive_temperature is None
               else f", primitives acted at temperature {primitive_temperature}")
+    acting += "" if unstick is None else f", stall rule (--unstick) {unstick}"
     print(f"# Table 2 (Ant-16rooms): agents {', '.join(agents)}, {episodes} episodes "
           f"per spec, seed {seed}, device {device}{acting}")
     print(f"{'spec':<12} {'budget':>6} {'ours':>15} {'ablation':>15} {'paper ours':>10} "
@@ -76,6 +80,11 @@ def print_row(family: str, ours: list[float], ablation: list[float], seconds: fl
     print(f"{family:<12} {FAMILIES[family].timeout:>6d} {mean_sd(ours):>15} "
           f"{mean_sd(ablation):>15} {paper[0]:>10.3f} {paper[1]:>10.3f} {seconds:>8.1f}",
           flush=True)
+
+
+def stall_rule(agent: LTLAgent) -> str:
+    """The agent's stall rule as ``--unstick`` writes it (``W,D`` or ``off``)."""
+    return "off" if agent.setup.unstick is None else "{},{:g}".format(*agent.setup.unstick)
 
 
 def read_saved(paths: list[str]) -> list[dict]:
@@ -98,11 +107,12 @@ def combine(runs: list[dict]) -> dict:
     """One ``--save`` record of several: each φ's row pools the agents of every run that
     has it (runs of other seeds, or of other φ run apart; one agent twice in a row is
     refused)."""
-    settings = {(r["episodes"], r["seed"], r.get("primitive_temperature")) for r in runs}
+    settings = {(r["episodes"], r["seed"], r.get("primitive_temperature"),
+                 r.get("unstick", "off")) for r in runs}  # files before the rule: off
     if len(settings) > 1:
-        sys.exit("table2_ant: the files differ in (episodes, seed, primitive temperature): "
-                 f"{sorted(settings, key=str)}")
-    (episodes, seed, temperature), = settings
+        sys.exit("table2_ant: the files differ in (episodes, seed, primitive temperature, "
+                 f"stall rule): {sorted(settings, key=str)}")
+    (episodes, seed, temperature, unstick), = settings
     families = dict.fromkeys(f for r in runs for f in r["rows"])
     rows = {}
     for family in sorted(families, key=lambda f: (f not in FAMILIES, f)):
@@ -116,12 +126,13 @@ def combine(runs: list[dict]) -> dict:
         rows[family]["seconds"] = sum(part["seconds"] for part in parts)
     return {"agents": list(dict.fromkeys(a for r in runs for a in r["agents"])),
             "episodes": episodes, "seed": seed, "primitive_temperature": temperature,
+            "unstick": unstick,
             "device": ", ".join(sorted({r["device"] for r in runs})), "rows": rows}
 
 
 def print_table(saved: dict) -> None:
     print_header(saved["agents"], saved["episodes"], saved["seed"], saved["device"],
-                 saved.get("primitive_temperature"))
+                 saved.get("primitive_temperature"), saved.get("unstick"))
     for family, row in saved["rows"].items():
         print_row(family, row["ours"], row["ablation"], row["seconds"])
 
@@ -155,6 +166,8 @@ def run_in_processes(args: argparse.Namespace, families: tuple[str, ...]) -> dic
                        "--save", save]
                 if args.primitive_temperature is not None:
                     cmd += ["--primitive-temperature", str(args.primitive_temperature)]
+                if args.unstick is not None:
+                    cmd += ["--unstick", args.unstick]
                 running[family] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
                                                     env=env), log, save)
             time.sleep(0.5)
@@ -190,6 +203,8 @@ def main() -> None:
     parser.add_argument("--primitive-temperature", type=float, default=None, metavar="T",
                         help="act the agents' primitives at this action scale (default: "
                              "each agent's own)")
+    parser.add_argument("--unstick", default=None, metavar="W,D|off",
+                        help="the stall rule (default: the env's AgentSettings.unstick)")
     parser.add_argument("--merge", nargs="+", default=None, metavar="JSON",
                         help="print the table of these --save files instead of running")
     args = parser.parse_args()
@@ -202,6 +217,10 @@ def main() -> None:
         parser.error(f"--jobs must be >= 1, got {args.jobs}")
     if args.primitive_temperature is not None and not args.primitive_temperature > 0:
         parser.error(f"--primitive-temperature must be > 0, got {args.primitive_temperature}")
+    try:
+        unstick = None if args.unstick is None else agent_envs.parse_unstick(args.unstick)
+    except ValueError as err:
+        parser.error(f"--unstick: {err}")
     families = tuple(args.specs or suites("ant16rooms")["paper"])
     unknown = [f for f in families if f not in FAMILIES]
     if unknown:
@@ -221,13 +240,15 @@ def main() -> None:
         if args.save:
             write_saved(saved, args.save)
         return
-    agents = [LTLAgent.load(a, primitive_temperature=args.primitive_temperature)
-              for a in args.agents]
+    agents = [LTLAgent.load(a, primitive_temperature=args.primitive_temperature,
+                            unstick=unstick) for a in args.agents]
     device = str(jax.devices()[0])
-    print_header(args.agents, args.episodes, args.seed, device, args.primitive_temperature)
+    unstick = stall_rule(agents[0])
+    print_header(args.agents, args.episodes, args.seed, device, args.primitive_temperature,
+                 unstick)
     saved = {"agents": args.agents, "episodes": args.episodes, "seed": args.seed,
-             "primitive_temperature": args.primitive_temperature, "device": device,
-             "rows": {}}
+             "primitive_temperature": args.primitive_temperature, "unstick": unstick,
+             "device": device, "rows": {}}
     for family in families:
         start = time.perf_counter()
         ours = [success_rate(a, family, args.episodes, args.seed, False) for a in agents]

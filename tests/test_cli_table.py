@@ -43,6 +43,8 @@ TABLE = [
     (["run", "letters", "F a", "--timeout", "-3"], 2,
      "argument --timeout: expected an integer in 1..1000000, got '-3'"),
     (["run", "letters", "F a", "--sigma", "1e-300"], 2, "expected a number in (0, 1]"),
+    (["run", "letters", "F a", "--unstick", "100"], 2,
+     "argument --unstick: expected WINDOW,DISTANCE (e.g. 100,0.5) or off, got '100'"),
     (["plan", "F a", "--omega", "nan"], 2, "argument --omega: expected a finite number >= 0"),
     # propositions
     (["translate", "F z", "--props", "a,b"], 2, "missing from props: z"),
@@ -168,10 +170,10 @@ def test_bad_input_is_one_line_with_its_exit_status(argv, status, line, workspac
     load = agent_cli._load_agent
 
     @functools.wraps(load)
-    def cached(name, primitive_temperature=None):  # the shipped agent once for the table
-        if name == "letters" and primitive_temperature is None:
+    def cached(name, primitive_temperature=None, unstick=None):  # the shipped agent once
+        if name == "letters" and primitive_temperature is None and unstick is None:
             return shipped_agent
-        return load(name, primitive_temperature)
+        return load(name, primitive_temperature, unstick)
 
     monkeypatch.setattr(agent_cli, "_load_agent", cached)
     argv = [a.replace("{tmp}", str(workspace)).replace("{file}", str(workspace / "a-file"))

@@ -258,3 +258,43 @@ def test_replan_on_progress_replans_only_on_progress(letters_agent):
     everything = letters_agent.run_tasks(formulas, timeout=timeout, initial_state=state,
                                          replan_every=1)
     assert not np.array_equal(everything.traces, by_progress.traces)
+
+
+def test_stalled_in_place_compares_with_the_position_a_window_ago():
+    xy = jnp.zeros((11, 3, 2)).at[:, 1, 0].set(jnp.arange(11.0)).at[5:, 2, 1].set(0.3)
+    # episode 0 never moves, 1 moves 1 a step, 2 moved 0.3 at step 5
+    assert execution.stalled_in_place(xy, jnp.int32(3), 4, 0.5).tolist() == [False] * 3
+    assert execution.stalled_in_place(xy, jnp.int32(4), 4, 0.5).tolist() == [True, False,
+                                                                              True]
+    assert execution.stalled_in_place(xy, jnp.int32(6), 4, 0.25).tolist() == [True, False,
+                                                                               False]
+
+
+def test_the_stall_rule_draws_actions_only_where_the_agent_stalls(letters_agent):
+    import dataclasses
+
+    def with_rule(unstick):
+        return letters_agent.derived(setup=dataclasses.replace(letters_agent.setup,
+                                                               unstick=unstick))
+
+    tasks = ["F(a & F(b & F c))"] * 16
+    assert letters_agent.setup.unstick is None  # LetterWorld's agent has no stall rule
+    plain = letters_agent.run_tasks(tasks, seed=3, timeout=40)
+    never = with_rule((1000, 0.5)).run_tasks(tasks, seed=3, timeout=40)  # a window > T
+    np.testing.assert_array_equal(never.traces, plain.traces)
+    always = with_rule((1, 100.0)).run_tasks(tasks, seed=3, timeout=40)  # every step
+    assert not np.array_equal(always.positions, plain.positions)
+    assert always.success.mean() < plain.success.mean()  # drawn moves wander
+
+
+def test_unstick_settings_are_checked_in_one_line():
+    from gcrl_ltl.acting.agent_envs import check_unstick, parse_unstick
+
+    assert parse_unstick("off") is False and check_unstick(False) is None
+    assert parse_unstick("100,0.5") == (100, 0.5)
+    for bad in ("100", "0,0.5", "10,-1", "1.5,2", "a,b", "1,2,3"):
+        with pytest.raises(ValueError, match="WINDOW,DISTANCE"):
+            parse_unstick(bad)
+    for bad in ((0, 1.0), (True, 1.0), 3, (2, 0.0)):
+        with pytest.raises(ValueError, match="whole number of steps"):
+            check_unstick(bad)

@@ -87,3 +87,20 @@ def test_bad_agents_are_refused_in_one_line(monkeypatch, capsys):
     with pytest.raises(SystemExit):
         table2_ant.main()
     assert "--primitive-temperature must be > 0, got -0.5" in capsys.readouterr().err
+
+
+def test_merge_keeps_apart_runs_with_and_without_the_stall_rule(tmp_path, capsys):
+    older = _save(tmp_path / "a.json", ["s0"], {"ant16_phi1": ([1.0], [0.5])})  # before it
+    off = _save(tmp_path / "b.json", ["s1"], {"ant16_phi1": ([0.5], [0.5])}, unstick="off")
+    on = _save(tmp_path / "c.json", ["s2"], {"ant16_phi1": ([0.0], [0.5])}, unstick="100,1")
+    table2_ant.merge([older, off])
+    assert "stall rule (--unstick) off" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="stall rule"):
+        table2_ant.merge([off, on])
+
+
+def test_a_bad_stall_rule_is_refused_in_one_line(monkeypatch, capsys):
+    monkeypatch.setattr("sys.argv", ["table2_ant.py", "--unstick", "100"])
+    with pytest.raises(SystemExit):
+        table2_ant.main()
+    assert "--unstick: expected WINDOW,DISTANCE" in capsys.readouterr().err

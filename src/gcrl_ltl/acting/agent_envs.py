@@ -64,6 +64,8 @@ class AgentEnv:
         replan_every: default schedule of replanning (``LTLAgent.run_tasks``; 0: once).
         can_stay: the agent can remain inside a proposition's region (planner option,
             ``envs_mjx.spec.AgentSettings``).
+        unstick: ``(window, distance)`` of the stall rule (``AgentSettings.unstick``;
+            :func:`gcrl_ltl.acting.execution.stalled_in_place`), or None.
     """
 
     name: str
@@ -83,6 +85,7 @@ class AgentEnv:
     combines: bool = False
     replan_every: int = 0
     can_stay: bool = True
+    unstick: tuple[int, float] | None = None
 
 
 def drawing(spec: EnvSpec) -> Callable[..., str]:
@@ -97,7 +100,8 @@ def drawing(spec: EnvSpec) -> Callable[..., str]:
 def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: float,
               timeout: int, primitives: str | None = None,
               trained_temperature: float = 1.0, primitives_near: str | Path | None = None,
-              primitive_temperature: float | None = None, **overrides: Any) -> AgentEnv:
+              primitive_temperature: float | None = None,
+              unstick: tuple[int, float] | bool | None = None, **overrides: Any) -> AgentEnv:
     """The agent's view of environment ``name`` (settings from its spec).
 
     Args:
@@ -113,6 +117,8 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
             (``AgentSettings.acting_temperature``).
         primitive_temperature: act the primitives at this scale instead (> 0; only for
             an agent over primitives).
+        unstick: the stall rule's ``(window, distance)`` instead of the spec's
+            (``AgentSettings.unstick``); False turns it off; None: the spec's.
         **overrides: env config fields to change (e.g. ``layout_pool_seed``). Envs
             with layout splits (``spec.layout_splits``) are evaluated on held-out
             layouts, ``layout_split="test"``, unless this names another split.
@@ -125,6 +131,7 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
                              "without primitive skills")
         if not primitive_temperature > 0:
             raise ValueError(f"the primitive temperature must be > 0: {primitive_temperature}")
+    unstick = settings.unstick if unstick is None else check_unstick(unstick)
     if spec.layout_splits:
         overrides = {"layout_split": "test", **overrides}
     base = envs_mjx.make(name, **{**(env_config or {}), **overrides})
@@ -144,7 +151,47 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
                     position=spec.position, act=act, layout=spec.layout, draw=drawing(spec),
                     omega=settings.omega, action_scores=settings.action_scores,
                     avoid_temperature=settings.avoid_temperature, combines=combines,
-                    replan_every=settings.replan_every, can_stay=settings.can_stay)
+                    replan_every=settings.replan_every, can_stay=settings.can_stay,
+                    unstick=unstick)
+
+
+def check_unstick(unstick: tuple[int, float] | bool) -> tuple[int, float] | None:
+    """The stall rule's ``(window, distance)`` (a whole number of steps ≥ 1, metres > 0),
+    or None for False (off).
+
+    Raises:
+        ValueError: anything else, in one line.
+    """
+    if unstick is False:
+        return None
+    try:
+        window, distance = unstick
+        ok = (int(window) == window and window >= 1 and not isinstance(window, bool)
+              and float(distance) > 0)
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ValueError("unstick must be (window, distance), a whole number of steps >= 1 "
+                         f"and a distance > 0, or False (off); got {unstick!r}")
+    return int(window), float(distance)
+
+
+def parse_unstick(text: str) -> tuple[int, float] | bool:
+    """``"off"`` → False, ``"100,0.5"`` → ``(100, 0.5)`` (the command lines' form of
+    :func:`check_unstick`'s argument).
+
+    Raises:
+        ValueError: not of either form.
+    """
+    if text.strip().lower() == "off":
+        return False
+    parts = text.split(",")
+    if len(parts) == 2:
+        try:
+            return check_unstick((int(parts[0]), float(parts[1])))
+        except ValueError:
+            pass
+    raise ValueError(f"expected WINDOW,DISTANCE (e.g. 100,0.5) or off, got {text!r}")
 
 
 def ended_stays(state: Any, next_state: Any) -> Any:

@@ -48,6 +48,9 @@ MIN_WIDTH = 8
 #: without progress (where giving up costly avoidance did not help): the goal and blocked
 #: actions are then drawn from softmax(score / T), a random walk out of the loop.
 ESCAPE_TEMPERATURE = 0.05
+#: Temperature of the actions of an episode stalled in place (``AgentSettings.unstick``):
+#: with log π scores, softmax(score / 1) draws from the policy itself.
+STALL_TEMPERATURE = 1.0
 
 
 class Tables(NamedTuple):
@@ -212,6 +215,14 @@ def pad_width(plans: Sequence[Plan]) -> int:
     return _bucket(max(plan_arrays.width_of(p) for p in plans), MIN_WIDTH)
 
 
+def stalled_in_place(xy: jax.Array, t: jax.Array, window: int, distance: float) -> jax.Array:
+    """bool ``[N]``: the position at step ``t`` is within ``distance`` of where it was
+    ``window`` steps before (``xy`` ``[T + 1, N, 2]``, filled up to ``t``); False for the
+    first ``window`` steps."""
+    moved = jnp.linalg.norm(xy[t] - xy[jnp.maximum(t - window, 0)], axis=-1)
+    return (t >= window) & (moved < distance)
+
+
 def make_segment(agent: Any, timeout: int, exclusive: bool):
     """The jitted tracked rollout of ``agent``: runs from ``carry.t`` until
     ``t_end``, or until a step takes some episode off its plan (or completes a plan
@@ -227,11 +238,14 @@ def make_segment(agent: Any, timeout: int, exclusive: bool):
     q_scores = setup.action_scores == "q"
     relative = setup.gamma ** -TARGET_LEAD if q_scores and TARGET_LEAD is not None else None
     turn_temperature = agent.turn_temperature
+    unstick = getattr(setup, "unstick", None)
 
-    def rule(q, v, pos, neg, avoid, stay, sigma, rng, hold, explore, tried, enters):
-        temperature = jnp.where(explore, ESCAPE_TEMPERATURE, jnp.float32(turn_temperature))
+    def rule(q, v, pos, neg, avoid, stay, sigma, rng, hold, explore, wander, tried, enters):
+        temperature = jnp.where(wander, STALL_TEMPERATURE,
+                                jnp.where(explore, ESCAPE_TEMPERATURE,
+                                          jnp.float32(turn_temperature)))
         return reach_avoid(q, v, pos, neg, avoid, stay, sigma, rng, temperature=temperature,
-                           danger_from_q=q_scores, hold=hold, explore=explore,
+                           danger_from_q=q_scores, hold=hold, explore=explore | wander,
                            relative=relative, tried=tried, enters=enters,
                            shield=setup.combines)
 
@@ -247,12 +261,16 @@ def make_segment(agent: Any, timeout: int, exclusive: bool):
         keys = jax.random.split(jax.random.fold_in(key, c.t), c.ptr.shape[0])
         # a detour that keeps failing is broken up by drawing the actions at random
         explore = c.stalled >= patience
+        # a policy at a fixed point of its own mode (parked beside the goal, pushing
+        # against a wall) draws its actions from the policy until it moves again
+        wander = (stalled_in_place(c.xy, c.t, *unstick) & (pos != 0)
+                  & ~plans.hold[rows, c.ptr]) if unstick else jnp.zeros_like(explore)
         # actions already taken here for this plan step come last (no loops); only where
         # the position is the state (Q-scored moves: a robot at rest repeats its position)
         tried = (tried_here(c.seen_xy, c.seen_action, c.xy[c.t], q.shape[-1]) if q_scores
                  else None)
-        decision = jax.vmap(rule, in_axes=(0, 0, 0, 0, 0, 0, None, 0, 0, 0, 0, 0))(
-            q, v, pos, neg, avoid, stay, sigma, keys, hold, explore, tried,
+        decision = jax.vmap(rule, in_axes=(0, 0, 0, 0, 0, 0, None, 0, 0, 0, 0, 0, 0))(
+            q, v, pos, neg, avoid, stay, sigma, keys, hold, explore, wander, tried,
             agent.entering(c.state.obs))
         prev = c.xy[jnp.maximum(c.t - 1, 0)]
         value = jax.vmap(holding.region_value)(v, pos)

@@ -42,12 +42,13 @@ def _writable(option: str, path: str) -> None:
         raise CommandError(str(e)) from None
 
 
-def _load_agent(name: str, primitive_temperature: float | None = None):
-    """The agent of a checkpoint (its primitives acted at ``primitive_temperature`` where
-    given); a missing one, or a temperature for an agent without primitives, is a usage
-    error (exit 2), a damaged or inconsistent file a failure (exit 1). Turns on the
-    persistent compilation cache (:mod:`gcrl_ltl.training.compile_cache`) for the rollout
-    that follows."""
+def _load_agent(name: str, primitive_temperature: float | None = None,
+                unstick: tuple[int, float] | bool | None = None):
+    """The agent of a checkpoint (its primitives acted at ``primitive_temperature``, and
+    the stall rule at ``unstick``, where given); a missing one, or a temperature for an
+    agent without primitives, is a usage error (exit 2), a damaged or inconsistent file a
+    failure (exit 1). Turns on the persistent compilation cache
+    (:mod:`gcrl_ltl.training.compile_cache`) for the rollout that follows."""
     from gcrl_ltl.acting import agent_envs
     from gcrl_ltl.acting.agent import LTLAgent
     from gcrl_ltl.training import compile_cache
@@ -59,7 +60,8 @@ def _load_agent(name: str, primitive_temperature: float | None = None):
         path = agent_envs.resolve(name)
         if path.stem != Path(name).stem:  # an env's name stood for its shipped agent
             print(f"agent: {path.stem}, the shipped agent of {name}")
-        return LTLAgent.load(str(path), primitive_temperature=primitive_temperature)
+        return LTLAgent.load(str(path), primitive_temperature=primitive_temperature,
+                             unstick=unstick)
     except CheckpointMismatchError as e:
         raise CommandFailed(str(e)) from None
     except (FileNotFoundError, ValueError) as e:
@@ -79,6 +81,19 @@ def _common_run_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--primitive-temperature", type=positive, metavar="T",
                         help="agents over primitive skills (ZoneEnv, the Ant): act them at "
                              "action scale T (default: the agent's own)")
+    parser.add_argument("--unstick", type=_unstick, metavar="W,D|off",
+                        help="draw actions from the policy where the agent moved less than D "
+                             "in the last W steps on its way to a target; off: never "
+                             "(default: the env's AgentSettings.unstick)")
+
+
+def _unstick(text: str) -> tuple[int, float] | bool:
+    from gcrl_ltl.acting.agent_envs import parse_unstick
+
+    try:
+        return parse_unstick(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def _batch_size(agent, args: argparse.Namespace) -> int:
@@ -281,7 +296,7 @@ def configure_eval(parser: argparse.ArgumentParser) -> Handler:
     def handler(args: argparse.Namespace) -> int:
         from gcrl_ltl.evaluation.suites import run_table, suite_families
 
-        agent = _load_agent(args.agent, args.primitive_temperature)
+        agent = _load_agent(args.agent, args.primitive_temperature, args.unstick)
         try:
             families = suite_families(agent.setup.name, args.suite)
         except ValueError as e:
@@ -319,7 +334,7 @@ def configure_run(parser: argparse.ArgumentParser) -> Handler:
             _check_plot(args.plot)
         if args.video is not None:
             _check_video(args.video)
-        agent = _load_agent(args.agent, args.primitive_temperature)
+        agent = _load_agent(args.agent, args.primitive_temperature, args.unstick)
         try:
             if args.video:
                 from gcrl_ltl.rendering.recording import RecordingError, record
