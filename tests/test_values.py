@@ -8,6 +8,8 @@ from toy_envs import ChainGoalEnv
 
 from gcrl_ltl.goal_values.goal_value_train import (
     GoalValueConfig,
+    GoalValueSettingError,
+    Unstuck,
     collect_goal_value_data,
     goal_value_loss,
     make_goal_value_trainer,
@@ -110,6 +112,45 @@ def test_collection_labels_and_values():
                                    20)  # each reach ends its episode
     np.testing.assert_array_equal(np.asarray(ends.ended), np.asarray(ends.reward) > 0)
     assert np.asarray(ends.ended).any()
+
+
+def _longest_run(mask: np.ndarray) -> int:
+    best = run = 0
+    for m in mask:
+        run = run + 1 if m else 0
+        best = max(best, run)
+    return best
+
+
+def test_a_stalled_collection_acts_by_the_stall_rules_policy():
+    # always "left": the agent pushes against the chain's end at 0 for good; with the stall
+    # rule, 3 steps in place there hand the action to the other policy ("right")
+    def position(state):
+        return jnp.stack([jnp.argmax(state.obs[:ENV.n]).astype(jnp.float32), 0.0])
+
+    def left(params, rng, obs):
+        return jnp.zeros(obs.shape[:-1], jnp.int32)
+
+    def right(params, rng, obs):
+        return jnp.ones(obs.shape[:-1], jnp.int32)
+
+    def positions(unstuck):
+        data = collect_goal_value_data(ENV, left, _analytic_values, None, jax.random.key(0),
+                                       4, 20, unstuck)
+        return np.asarray(jnp.argmax(data.base_obs, -1))  # [T, N]
+
+    plain = positions(None)
+    np.testing.assert_array_equal(positions(Unstuck(100, 0.5, position, right)), plain)
+    assert min(_longest_run(plain[:, n] == 0) for n in range(4)) >= 10
+    unstuck = positions(Unstuck(3, 0.5, position, right))
+    assert max(_longest_run(unstuck[:, n] == 0) for n in range(4)) <= 4
+    with pytest.raises(GoalValueSettingError, match="needs the env's position"):
+        make_goal_value_trainer(ENV, _optimal_act, _analytic_values,
+                                GoalValueConfig(length=20, unstick_window=5))
+    with pytest.raises(GoalValueSettingError, match="unstick_window = -1"):
+        make_goal_value_trainer(ENV, _optimal_act, _analytic_values,
+                                GoalValueConfig(length=20, unstick_window=-1),
+                                position=position)
 
 
 def test_goal_value_regression_learns_the_chain():

@@ -127,6 +127,13 @@ class GoalValueConfig:
     with fewer steps left are not samples. An agent that often fails would otherwise be
     measured on its successes alone; the planner's per-sub-goal budget is a natural
     value."""
+    unstick_window: int = 0
+    """The executing agent's stall rule while collecting (``AgentSettings.unstick``):
+    where the agent's position has moved less than ``unstick_distance`` over the last
+    this many steps, its action is drawn from the policy instead of by ``rule``, as the
+    LTL agent does (``gcrl_ltl.acting.execution.stalled_in_place``); 0: off."""
+    unstick_distance: float = 1.0
+    """See ``unstick_window``."""
 
     @property
     def spec(self) -> GoalValueSpec:
@@ -271,25 +278,54 @@ ValueAllFn = Callable[[Any, jax.Array], jax.Array]
 
 def collect_goal_value_data(
     env: Any, act_fn: ActFn, value_all: ValueAllFn, agent_params: Any, rng: jax.Array,
-    num_envs: int, length: int,
+    num_envs: int, length: int, unstuck: Unstuck | None = None,
 ) -> GoalValueData:
-    """Run ``num_envs`` fresh episodes of ``length`` steps (resample-mode env), see module doc."""
+    """Run ``num_envs`` fresh episodes of ``length`` steps (resample-mode env), see module
+    doc; with ``unstuck``, an env whose position has stalled acts by ``unstuck.act_fn``."""
     k_reset, k_run = jax.random.split(rng)
     state = jax.vmap(env.reset)(jax.random.split(k_reset, num_envs))
     v_step = batched_step(env)
     base_size = env.base_observation_size
+    window = unstuck.window if unstuck is not None else 1
+    ring = jnp.zeros((window, num_envs, 2), jnp.float32)  # the last positions, slot t % W
 
-    def one_step(carry, key):
-        s = carry
+    def one_step(carry, inputs):
+        s, ring = carry
+        t, key = inputs
         base = base_observation(s.obs, base_size)
-        nxt = v_step(s, act_fn(agent_params, key, s.obs))
+        action = act_fn(agent_params, key, s.obs)
+        if unstuck is not None:
+            xy = jax.vmap(unstuck.position)(s)
+            moved = jnp.linalg.norm(xy - ring[t % window], axis=-1)
+            stalled = (t >= window) & (moved < unstuck.distance)
+            drawn = unstuck.act_fn(agent_params, jax.random.fold_in(key, 1), s.obs)
+            action = jnp.where(stalled, drawn, action)
+            ring = ring.at[t % window].set(xy)
+        nxt = v_step(s, action)
         out = GoalValueData(base, s.info["labels"].astype(bool), value_all(agent_params, base),
                             s.info["goal"].astype(jnp.int32), nxt.reward.astype(jnp.float32),
                             (nxt.done > 0) & (nxt.info[TRUNCATION] == 0))
-        return nxt, out
+        return (nxt, ring), out
 
-    _, data = jax.lax.scan(one_step, state, jax.random.split(k_run, length))
+    _, data = jax.lax.scan(one_step, (state, ring),
+                           (jnp.arange(length), jax.random.split(k_run, length)))
     return data
+
+
+class Unstuck(NamedTuple):
+    """The stall rule of a collection (``GoalValueConfig.unstick_window``).
+
+    Attributes:
+        window, distance: stalled where the position moved less than ``distance`` over
+            the last ``window`` steps.
+        position: ``state -> float[2]`` (one env; the env spec's ``position``).
+        act_fn: how a stalled env acts (the policy's samples).
+    """
+
+    window: int
+    distance: float
+    position: Callable[[Any], jax.Array]
+    act_fn: ActFn
 
 
 def rule_act_fn(rule: str, act_fn: ActFn | None, activation: str = "relu") -> ActFn:
@@ -538,6 +574,9 @@ def check_goal_value_config(cfg: GoalValueConfig, env: Any | None = None) -> Non
         raise GoalValueSettingError("loss='bce' needs head='sigmoid'")
     if cfg.reach_within < 0:
         raise GoalValueSettingError(f"reach_within = {cfg.reach_within}: must be >= 0")
+    if cfg.unstick_window < 0 or not cfg.unstick_distance > 0:
+        raise GoalValueSettingError(f"unstick_window = {cfg.unstick_window}, unstick_distance "
+                                    f"= {cfg.unstick_distance}: must be >= 0 and > 0")
     if cfg.target in ("return", "bootstrap") and not cfg.per_leg:
         raise GoalValueSettingError(f"target={cfg.target!r} needs query='leg'")
     if cfg.target == "bootstrap" and (not cfg.from_here or cfg.input == "concat"):
@@ -557,11 +596,12 @@ def check_goal_value_config(cfg: GoalValueConfig, env: Any | None = None) -> Non
 
 def make_goal_value_trainer(
     env: Any, act_fn: ActFn | None, value_all: ValueAllFn, cfg: GoalValueConfig,
-    activation: str = "relu",
+    activation: str = "relu", position: Callable[[Any], jax.Array] | None = None,
 ):
     """``(init(rng) -> GoalValueState, round(state, agent_params) -> (state, metrics))``.
 
-    Each round collects fresh trajectories (acting by ``cfg.rule``), samples them
+    Each round collects fresh trajectories (acting by ``cfg.rule``; with
+    ``cfg.unstick_window``, by ``act_fn`` where the agent's ``position`` stalls), samples them
     (Eq. 5, or per leg: module docstring) and takes ``epochs × minibatches`` Adam
     steps. With ``cfg.init_from_critic`` the first round starts 𝒱 from
     ``agent_params["value"]``.
@@ -572,6 +612,12 @@ def make_goal_value_trainer(
     n_mb = cfg.samples_per_round // cfg.minibatch_size
     n_samples = n_mb * cfg.minibatch_size
     act = rule_act_fn(cfg.rule, act_fn, activation)
+    unstuck = None
+    if cfg.unstick_window:
+        if position is None or act_fn is None:
+            raise GoalValueSettingError("unstick_window needs the env's position and the "
+                                        "policy's act_fn")
+        unstuck = Unstuck(cfg.unstick_window, cfg.unstick_distance, position, act_fn)
 
     def init(rng: jax.Array) -> GoalValueState:
         k_init, k_run = jax.random.split(rng)
@@ -599,7 +645,7 @@ def make_goal_value_trainer(
 
     def collect(agent_params, key):
         return collect_goal_value_data(env, act, value_all, agent_params, key, cfg.num_envs,
-                                       cfg.length)
+                                       cfg.length, unstuck)
 
     @jax.jit
     def eq5_round(gs: GoalValueState, agent_params: Any):

@@ -134,7 +134,8 @@ def refit(name: str, gv_cfg: GoalValueConfig, progress: bool = True,
         return value_all_goals(p["value"], base_obs, goal_vectors, activation)
 
     sample = _policy_sample(activation)
-    init, one_round = make_goal_value_trainer(env, sample, value_all, gv_cfg, activation)
+    init, one_round = make_goal_value_trainer(env, sample, value_all, gv_cfg, activation,
+                                              position=setup.position)
     gs = init(jax.random.key(gv_cfg.seed))
     start, losses = time.perf_counter(), []
     for r in range(gv_cfg.rounds):

@@ -434,7 +434,8 @@ def run_goal_value(env_resample: Any, trainer: Trainer, params: dict[str, Any],
         return value_all_goals(p["value"], base_obs, goal_vectors, act_name)
 
     init, one_round = make_goal_value_trainer(env_resample, act_fn, value_all, cfg.goal_value,
-                                              act_name)
+                                              act_name,
+                                              position=envs_mjx.spec(cfg.env.name).position)
     gs = init(jax.random.key(cfg.goal_value.seed))
     t0 = time.perf_counter()
     losses = []
