@@ -243,11 +243,11 @@ def main() -> None:
     agents = [LTLAgent.load(a, primitive_temperature=args.primitive_temperature,
                             unstick=unstick) for a in args.agents]
     device = str(jax.devices()[0])
-    unstick = stall_rule(agents[0])
+    rule_text = stall_rule(agents[0])
     print_header(args.agents, args.episodes, args.seed, device, args.primitive_temperature,
-                 unstick)
+                 rule_text)
     saved = {"agents": args.agents, "episodes": args.episodes, "seed": args.seed,
-             "primitive_temperature": args.primitive_temperature, "unstick": unstick,
+             "primitive_temperature": args.primitive_temperature, "unstick": rule_text,
              "device": device, "rows": {}}
     for family in families:
         start = time.perf_counter()

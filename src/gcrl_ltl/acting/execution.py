@@ -37,6 +37,7 @@ import numpy as np
 
 from gcrl_ltl.acting import holding, plan_arrays
 from gcrl_ltl.acting.reach_avoid import reach_avoid
+from gcrl_ltl.goal_values.goal_value_train import stalled
 from gcrl_ltl.goal_values.values import value_all_goals
 from planner.errors import NoExecutablePlanError
 from planner.planning.conjunctions import planner_for
@@ -219,8 +220,7 @@ def stalled_in_place(xy: jax.Array, t: jax.Array, window: int, distance: float) 
     """bool ``[N]``: the position at step ``t`` is within ``distance`` of where it was
     ``window`` steps before (``xy`` ``[T + 1, N, 2]``, filled up to ``t``); False for the
     first ``window`` steps."""
-    moved = jnp.linalg.norm(xy[t] - xy[jnp.maximum(t - window, 0)], axis=-1)
-    return (t >= window) & (moved < distance)
+    return stalled(xy[t], xy[jnp.maximum(t - window, 0)], t, window, distance)
 
 
 def make_segment(agent: Any, timeout: int, exclusive: bool):
@@ -238,7 +238,7 @@ def make_segment(agent: Any, timeout: int, exclusive: bool):
     q_scores = setup.action_scores == "q"
     relative = setup.gamma ** -TARGET_LEAD if q_scores and TARGET_LEAD is not None else None
     turn_temperature = agent.turn_temperature
-    unstick = getattr(setup, "unstick", None)
+    unstick = setup.unstick
 
     def rule(q, v, pos, neg, avoid, stay, sigma, rng, hold, explore, wander, tried, enters):
         temperature = jnp.where(wander, STALL_TEMPERATURE,

@@ -286,8 +286,8 @@ def collect_goal_value_data(
     state = jax.vmap(env.reset)(jax.random.split(k_reset, num_envs))
     v_step = batched_step(env)
     base_size = env.base_observation_size
-    window = unstuck.window if unstuck is not None else 1
-    ring = jnp.zeros((window, num_envs, 2), jnp.float32)  # the last positions, slot t % W
+    # the last positions, slot t % window (only with the stall rule)
+    ring = None if unstuck is None else jnp.zeros((unstuck.window, num_envs, 2), jnp.float32)
 
     def one_step(carry, inputs):
         s, ring = carry
@@ -296,11 +296,11 @@ def collect_goal_value_data(
         action = act_fn(agent_params, key, s.obs)
         if unstuck is not None:
             xy = jax.vmap(unstuck.position)(s)
-            moved = jnp.linalg.norm(xy - ring[t % window], axis=-1)
-            stalled = (t >= window) & (moved < unstuck.distance)
+            slot = t % unstuck.window
             drawn = unstuck.act_fn(agent_params, jax.random.fold_in(key, 1), s.obs)
-            action = jnp.where(stalled, drawn, action)
-            ring = ring.at[t % window].set(xy)
+            action = jnp.where(stalled(xy, ring[slot], t, unstuck.window, unstuck.distance),
+                               drawn, action)
+            ring = ring.at[slot].set(xy)
         nxt = v_step(s, action)
         out = GoalValueData(base, s.info["labels"].astype(bool), value_all(agent_params, base),
                             s.info["goal"].astype(jnp.int32), nxt.reward.astype(jnp.float32),
@@ -310,6 +310,15 @@ def collect_goal_value_data(
     _, data = jax.lax.scan(one_step, (state, ring),
                            (jnp.arange(length), jax.random.split(k_run, length)))
     return data
+
+
+def stalled(now: jax.Array, before: jax.Array, t: jax.Array, window: int,
+            distance: float) -> jax.Array:
+    """bool ``[N]``: the stall rule's test, shared by the acting agent
+    (:func:`gcrl_ltl.acting.execution.stalled_in_place`) and the collection: the position
+    ``now`` ``[N, 2]`` at step ``t`` is within ``distance`` of ``before``, where it was
+    ``window`` steps earlier; False for the first ``window`` steps."""
+    return (t >= window) & (jnp.linalg.norm(now - before, axis=-1) < distance)
 
 
 class Unstuck(NamedTuple):
