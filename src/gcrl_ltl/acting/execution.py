@@ -37,7 +37,6 @@ import numpy as np
 
 from gcrl_ltl.acting import holding, plan_arrays
 from gcrl_ltl.acting.reach_avoid import reach_avoid
-from gcrl_ltl.goal_values.goal_value_train import stalled
 from gcrl_ltl.goal_values.values import value_all_goals
 from planner.errors import NoExecutablePlanError
 from planner.planning.conjunctions import planner_for
@@ -214,6 +213,16 @@ def _bucket(n: int, least: int = 1) -> int:
 def pad_width(plans: Sequence[Plan]) -> int:
     """Steps to pad plans to (a power of two ≥ :data:`MIN_WIDTH`)."""
     return _bucket(max(plan_arrays.width_of(p) for p in plans), MIN_WIDTH)
+
+
+def stalled(now: jax.Array, before: jax.Array, t: jax.Array, window: int,
+            distance: float) -> jax.Array:
+    """bool ``[N]``: the stall rule's test, shared by the acting agent
+    (:func:`stalled_in_place`) and the 𝒱 collection
+    (:func:`gcrl_ltl.goal_values.goal_value_train.collect_goal_value_data`): the position
+    ``now`` ``[N, 2]`` at step ``t`` is within ``distance`` of ``before``, where it was
+    ``window`` steps earlier; False for the first ``window`` steps."""
+    return (t >= window) & (jnp.linalg.norm(now - before, axis=-1) < distance)
 
 
 def stalled_in_place(xy: jax.Array, t: jax.Array, window: int, distance: float) -> jax.Array:

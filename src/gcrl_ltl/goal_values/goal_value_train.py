@@ -44,6 +44,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from gcrl_ltl.acting.execution import stalled
 from gcrl_ltl.goal_values.goal_value_inputs import check_goal_places
 from gcrl_ltl.goal_values.values import (
     CONCAT,
@@ -310,15 +311,6 @@ def collect_goal_value_data(
     _, data = jax.lax.scan(one_step, (state, ring),
                            (jnp.arange(length), jax.random.split(k_run, length)))
     return data
-
-
-def stalled(now: jax.Array, before: jax.Array, t: jax.Array, window: int,
-            distance: float) -> jax.Array:
-    """bool ``[N]``: the stall rule's test, shared by the acting agent
-    (:func:`gcrl_ltl.acting.execution.stalled_in_place`) and the collection: the position
-    ``now`` ``[N, 2]`` at step ``t`` is within ``distance`` of ``before``, where it was
-    ``window`` steps earlier; False for the first ``window`` steps."""
-    return (t >= window) & (jnp.linalg.norm(now - before, axis=-1) < distance)
 
 
 class Unstuck(NamedTuple):
