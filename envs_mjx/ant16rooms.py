@@ -756,6 +756,13 @@ def _position(state: State) -> jax.Array:
     return state.pipeline_state.qpos[:2]
 
 
+def _posture(state: State) -> jax.Array:
+    """float[2]: the z of the torso's up axis (from its quaternion w, x, y, z) and its
+    height."""
+    q = state.pipeline_state.qpos
+    return jnp.stack([1.0 - 2.0 * (q[4] ** 2 + q[5] ** 2), q[2]])
+
+
 def _layout(state: State) -> dict:
     del state  # one maze for every episode (`maze_layout` draws it)
     return {}
@@ -768,10 +775,12 @@ SPEC = EnvSpec(
     # avoiding, the blocked goal action is taken (a sum of two gaits' torques is no gait).
     # A GCSL policy parks beside a room's centre, or pushes against a wall by a door, at
     # a fixed point of its own mode: drawn from the policy after 100 steps (5 s) within
-    # 1 m, it moves on (Table 2 on an H100, docs/ant16rooms.md, *Unstuck*).
+    # 1 m, it moves on (Table 2 on an H100, docs/ant16rooms.md, *Unstuck*). A fall turns
+    # the torso over in ~20 steps after it tips below up-z 0.9 or rises above 0.75 m:
+    # zero torques there cut Table 2's falls from 10.2 % to 6.5 % (*Braced*).
     agent=AgentSettings(sigma=0.9, exclusive=True, action_scores="policy",
                         combine_when_avoiding=False, primitive_temperature=None,
-                        unstick=(100, 1.0)),
+                        unstick=(100, 1.0), brace=(0.9, 0.75)),
     presets=frozen(
         ant16rooms=frozen(_ant_preset(num_envs=256, buffer_size=3_000_000, eval_envs=512,
                                       primitives="ant_primitives",
@@ -799,6 +808,7 @@ SPEC = EnvSpec(
     ),
     position=_position,
     layout=_layout,
+    posture=_posture,
     draw="gcrl_ltl.rendering.plotting:plot_ant16rooms",
     skills=ANT_SKILLS,
     # the GPU preset's seed 0 trained alone on an H100: the best mean over Table 2's

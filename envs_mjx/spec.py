@@ -81,6 +81,11 @@ class AgentSettings:
         the best one, until it moves again (a policy that parks beside a goal, or
         pushes against a wall next to a door, is at a fixed point of its own mode);
         None: always the best action.
+      brace: `(min_up, max_height)`: where the body tips (the z of its up axis,
+        `EnvSpec.posture`, is below `min_up`) or rises (its height is above
+        `max_height`), the agent sends zero torques until it is steady again: a legged
+        body that jumps or rolls goes limp on its belly instead of flipping over (the
+        Ant's falls turn its torso over in ~20 steps); None: never.
     """
 
     sigma: float
@@ -93,6 +98,7 @@ class AgentSettings:
     replan_every: int = 0
     can_stay: bool = True
     unstick: tuple[int, float] | None = None
+    brace: tuple[float, float] | None = None
 
     def acting_temperature(self, trained: float) -> float:
         """The primitives' action scale when acting, for an agent trained at ``trained``."""
@@ -158,6 +164,9 @@ class EnvSpec:
         proposition in an observation (ZoneEnv: the robot's sensors and that colour's
         lidar), for the label model's one network over all propositions
         (`next_labels.per_proposition`); None: only the whole observation.
+      posture: `state -> float[2]`, the z of the body's up axis (1 upright, −1 upside
+        down) and the body's height, for `AgentSettings.brace`; None: the env has no
+        body that can tip.
       shipped_agent: the shipped checkpoint that the env's name stands for where no
         checkpoint has that name (`gcrl-ltl run ant16rooms ...` runs `ant16rooms_gpu_h100`);
         None: the checkpoint named as the env, if any.
@@ -175,6 +184,7 @@ class EnvSpec:
     skills: SkillSpec | None = None
     layout_splits: bool = False
     proposition_sensors: Callable[[Any], Any] | None = None
+    posture: Callable[[Any], Any] | None = None
     shipped_agent: str | None = None
 
     @property

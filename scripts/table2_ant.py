@@ -2,6 +2,7 @@
 
     python scripts/table2_ant.py [--agents ant16rooms [PATH ...]] [--episodes 200] [--seed 0]
         [--save rows.json] [--jobs 4] [--primitive-temperature T] [--unstick W,D|off]
+        [--brace UP,Z|off]
     python scripts/table2_ant.py --merge seed0.json seed1.json seed2.json
 
 φ1–φ8 are App. E.1/F of the paper (the ``paper`` suite of the ant16rooms spec).
@@ -22,9 +23,10 @@ machines) without running anything. ``--jobs N`` runs the φ in N processes at o
 mostly idle, four at once took 15 min of wall time for rows that took 37 min one after
 the other (H200, three agents, 200 episodes); on a 2-core CPU it gains nothing.
 ``--primitive-temperature T`` acts every agent's primitives at action scale T instead of
-the one it was trained with, and ``--unstick W,D|off`` sets the stall rule
-(``AgentSettings.unstick``; off: the agent always takes its policy's mode); files of
-different settings are not merged.
+the one it was trained with, ``--unstick W,D|off`` sets the stall rule
+(``AgentSettings.unstick``; off: the agent always takes its policy's mode) and ``--brace
+UP,Z|off`` the brace rule (``AgentSettings.brace``; off: the agent never goes limp); files
+of different settings are not merged (files written before a rule existed count as off).
 """
 
 from __future__ import annotations
@@ -63,12 +65,17 @@ def success_rate(agent: LTLAgent, family: str, episodes: int, seed: int,
     return float(family_success(fam, result)[0].mean())
 
 
+RULES = {"unstick": "stall rule", "brace": "brace rule"}
+"""The acting rules a ``--save`` file records as their option writes them (``off`` where a
+file predates the rule)."""
+
+
 def print_header(agents: list[str], episodes: int, seed: int, device: str,
                  primitive_temperature: float | None = None,
-                 unstick: str | None = None) -> None:
+                 rules: dict[str, str] | None = None) -> None:
     acting = ("" if primitive_temperature is None
               else f", primitives acted at temperature {primitive_temperature}")
-    acting += "" if unstick is None else f", stall rule (--unstick) {unstick}"
+    acting += "".join(f", {RULES[k]} (--{k}) {v}" for k, v in (rules or {}).items())
     print(f"# Table 2 (Ant-16rooms): agents {', '.join(agents)}, {episodes} episodes "
           f"per spec, seed {seed}, device {device}{acting}")
     print(f"{'spec':<12} {'budget':>6} {'ours':>15} {'ablation':>15} {'paper ours':>10} "
@@ -82,9 +89,15 @@ def print_row(family: str, ours: list[float], ablation: list[float], seconds: fl
           flush=True)
 
 
-def stall_rule(agent: LTLAgent) -> str:
-    """The agent's stall rule as ``--unstick`` writes it (``W,D`` or ``off``)."""
-    return "off" if agent.setup.unstick is None else "{},{:g}".format(*agent.setup.unstick)
+def rule_texts(agent: LTLAgent) -> dict[str, str]:
+    """The agent's acting rules as their options write them (``A,B`` or ``off``)."""
+    return {k: "off" if getattr(agent.setup, k) is None
+            else "{:g},{:g}".format(*getattr(agent.setup, k)) for k in RULES}
+
+
+def saved_rules(run: dict) -> dict[str, str]:
+    """The acting rules of a ``--save`` record (``off`` for a file from before a rule)."""
+    return {k: run.get(k, "off") for k in RULES}
 
 
 def read_saved(paths: list[str]) -> list[dict]:
@@ -108,11 +121,11 @@ def combine(runs: list[dict]) -> dict:
     has it (runs of other seeds, or of other φ run apart; one agent twice in a row is
     refused)."""
     settings = {(r["episodes"], r["seed"], r.get("primitive_temperature"),
-                 r.get("unstick", "off")) for r in runs}  # files before the rule: off
+                 *saved_rules(r).values()) for r in runs}
     if len(settings) > 1:
         sys.exit("table2_ant: the files differ in (episodes, seed, primitive temperature, "
-                 f"stall rule): {sorted(settings, key=str)}")
-    (episodes, seed, temperature, unstick), = settings
+                 f"{', '.join(RULES.values())}): {sorted(settings, key=str)}")
+    (episodes, seed, temperature, *_), = settings
     families = dict.fromkeys(f for r in runs for f in r["rows"])
     rows = {}
     for family in sorted(families, key=lambda f: (f not in FAMILIES, f)):
@@ -126,13 +139,13 @@ def combine(runs: list[dict]) -> dict:
         rows[family]["seconds"] = sum(part["seconds"] for part in parts)
     return {"agents": list(dict.fromkeys(a for r in runs for a in r["agents"])),
             "episodes": episodes, "seed": seed, "primitive_temperature": temperature,
-            "unstick": unstick,
+            **saved_rules(runs[0]),
             "device": ", ".join(sorted({r["device"] for r in runs})), "rows": rows}
 
 
 def print_table(saved: dict) -> None:
     print_header(saved["agents"], saved["episodes"], saved["seed"], saved["device"],
-                 saved.get("primitive_temperature"), saved.get("unstick"))
+                 saved.get("primitive_temperature"), saved_rules(saved))
     for family, row in saved["rows"].items():
         print_row(family, row["ours"], row["ablation"], row["seconds"])
 
@@ -166,8 +179,9 @@ def run_in_processes(args: argparse.Namespace, families: tuple[str, ...]) -> dic
                        "--save", save]
                 if args.primitive_temperature is not None:
                     cmd += ["--primitive-temperature", str(args.primitive_temperature)]
-                if args.unstick is not None:
-                    cmd += ["--unstick", args.unstick]
+                for rule in RULES:
+                    if getattr(args, rule) is not None:
+                        cmd.append(f"--{rule}={getattr(args, rule)}")  # "-1,0.75" too
                 running[family] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
                                                     env=env), log, save)
             time.sleep(0.5)
@@ -205,6 +219,8 @@ def main() -> None:
                              "each agent's own)")
     parser.add_argument("--unstick", default=None, metavar="W,D|off",
                         help="the stall rule (default: the env's AgentSettings.unstick)")
+    parser.add_argument("--brace", default=None, metavar="UP,Z|off",
+                        help="the brace rule (default: the env's AgentSettings.brace)")
     parser.add_argument("--merge", nargs="+", default=None, metavar="JSON",
                         help="print the table of these --save files instead of running")
     args = parser.parse_args()
@@ -217,10 +233,13 @@ def main() -> None:
         parser.error(f"--jobs must be >= 1, got {args.jobs}")
     if args.primitive_temperature is not None and not args.primitive_temperature > 0:
         parser.error(f"--primitive-temperature must be > 0, got {args.primitive_temperature}")
-    try:
-        unstick = None if args.unstick is None else agent_envs.parse_unstick(args.unstick)
-    except ValueError as err:
-        parser.error(f"--unstick: {err}")
+    acting = {}
+    for rule in RULES:
+        try:
+            if getattr(args, rule) is not None:
+                acting[rule] = getattr(agent_envs, f"parse_{rule}")(getattr(args, rule))
+        except ValueError as err:
+            parser.error(f"--{rule}: {err}")
     families = tuple(args.specs or suites("ant16rooms")["paper"])
     unknown = [f for f in families if f not in FAMILIES]
     if unknown:
@@ -240,14 +259,14 @@ def main() -> None:
         if args.save:
             write_saved(saved, args.save)
         return
-    agents = [LTLAgent.load(a, primitive_temperature=args.primitive_temperature,
-                            unstick=unstick) for a in args.agents]
+    agents = [LTLAgent.load(a, primitive_temperature=args.primitive_temperature, **acting)
+              for a in args.agents]
     device = str(jax.devices()[0])
-    rule_text = stall_rule(agents[0])
+    rules = rule_texts(agents[0])
     print_header(args.agents, args.episodes, args.seed, device, args.primitive_temperature,
-                 rule_text)
+                 rules)
     saved = {"agents": args.agents, "episodes": args.episodes, "seed": args.seed,
-             "primitive_temperature": args.primitive_temperature, "unstick": rule_text,
+             "primitive_temperature": args.primitive_temperature, **rules,
              "device": device, "rows": {}}
     for family in families:
         start = time.perf_counter()

@@ -310,3 +310,20 @@ def test_the_gpu_trained_agent_reaches_a_second_room():
     assert agent.setup.env.config.start_rooms == (A.START_ROOM,)  # the paper's start
     result = agent.run(PHI2, episodes=4, seed=0, timeout=2000)
     assert result.success.sum() >= 2, result.success
+
+
+def test_the_brace_rule_sends_zero_torques_while_the_body_tips():
+    # The brace is the env's default; set to fire at every step (any height above 1 cm
+    # counts as rising) the ant gets zero torques and stays where it starts, set never to
+    # fire it walks as without the rule.
+    from gcrl_ltl import LTLAgent
+
+    default = LTLAgent.load("ant16rooms")
+    assert default.setup.brace == A.SPEC.agent.brace is not None
+    runs = {brace: LTLAgent.load("ant16rooms", brace=brace).run(PHI2, episodes=2, seed=0,
+                                                                timeout=150)
+            for brace in [False, (-1.0, 100.0), (-1.0, 0.01)]}
+    np.testing.assert_array_equal(runs[False].positions, runs[(-1.0, 100.0)].positions)
+    travelled = {b: np.linalg.norm(r.positions[:, -1] - r.positions[:, 0], axis=-1)
+                 for b, r in runs.items()}
+    assert (travelled[False] > 1.5).all() and (travelled[(-1.0, 0.01)] < 0.5).all(), travelled

@@ -201,10 +201,10 @@ def sandbox(tmp_path, monkeypatch, agents):
     load = agent_cli._load_agent
 
     @functools.wraps(load)
-    def cached(name, primitive_temperature=None, unstick=None):
-        key = (name, primitive_temperature, unstick)
+    def cached(name, **acting):
+        key = (name, *sorted(acting.items()))
         if key not in agents:
-            agents[key] = load(name, primitive_temperature, unstick)
+            agents[key] = load(name, **acting)
         return agents[key]
 
     monkeypatch.setattr(agent_cli, "_load_agent", cached)

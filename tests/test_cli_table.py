@@ -45,6 +45,11 @@ TABLE = [
     (["run", "letters", "F a", "--sigma", "1e-300"], 2, "expected a number in (0, 1]"),
     (["run", "letters", "F a", "--unstick", "100"], 2,
      "argument --unstick: expected WINDOW,DISTANCE (e.g. 100,0.5) or off, got '100'"),
+    (["run", "letters", "F a", "--brace", "2,0.75"], 2,
+     "argument --brace: expected MIN_UP,MAX_HEIGHT (e.g. 0.9,0.75) or off, got '2,0.75'"),
+    (["run", "letters", "F a", "--brace", "0.9,0.75"], 2,
+     "the brace rule needs a body that can tip and an agent over primitive skills; the "
+     "letters agent has no posture (EnvSpec.posture)"),
     (["plan", "F a", "--omega", "nan"], 2, "argument --omega: expected a finite number >= 0"),
     # propositions
     (["translate", "F z", "--props", "a,b"], 2, "missing from props: z"),
@@ -170,10 +175,10 @@ def test_bad_input_is_one_line_with_its_exit_status(argv, status, line, workspac
     load = agent_cli._load_agent
 
     @functools.wraps(load)
-    def cached(name, primitive_temperature=None, unstick=None):  # the shipped agent once
-        if name == "letters" and primitive_temperature is None and unstick is None:
+    def cached(name, **acting):  # the shipped agent once
+        if name == "letters" and not acting:
             return shipped_agent
-        return load(name, primitive_temperature, unstick)
+        return load(name, **acting)
 
     monkeypatch.setattr(agent_cli, "_load_agent", cached)
     argv = [a.replace("{tmp}", str(workspace)).replace("{file}", str(workspace / "a-file"))

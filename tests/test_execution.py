@@ -298,3 +298,22 @@ def test_unstick_settings_are_checked_in_one_line():
     for bad in ((0, 1.0), (True, 1.0), 3, (2, 0.0)):
         with pytest.raises(ValueError, match="whole number of steps"):
             check_unstick(bad)
+
+
+def test_brace_settings_are_checked_in_one_line(letters_agent):
+    from gcrl_ltl.acting.agent_envs import agent_env, check_brace, parse_brace
+    from gcrl_ltl.acting.holding import tipping
+
+    assert parse_brace("off") is False and check_brace(False) is None
+    assert parse_brace("0.9,0.75") == (0.9, 0.75)
+    for bad in ("0.9", "2,0.75", "0.9,0", "a,b", "1,2,3"):
+        with pytest.raises(ValueError, match="MIN_UP,MAX_HEIGHT"):
+            parse_brace(bad)
+    for bad in ((-1.5, 1.0), 3, (0.5, -1.0), ("x", 1.0)):
+        with pytest.raises(ValueError, match="up-axis z in"):
+            check_brace(bad)
+    with pytest.raises(ValueError, match="no posture"):  # LetterWorld has no body to tip
+        agent_env("letters", gamma=0.9, timeout=10, brace=(0.9, 0.75))
+    assert letters_agent.setup.brace is None
+    posture = jnp.array([[1.0, 0.5], [0.8, 0.5], [1.0, 0.9], [-1.0, 0.1]])  # (up z, height)
+    np.testing.assert_array_equal(tipping(posture, 0.9, 0.75), [False, True, True, True])

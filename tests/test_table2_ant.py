@@ -65,14 +65,16 @@ def test_jobs_run_each_phi_in_its_own_process_with_the_same_numbers(tmp_path, mo
     save = tmp_path / "t2.json"
     monkeypatch.setattr("sys.argv", ["table2_ant.py", "--agents", "ant16rooms_cpu",
                                      "--episodes", "2", "--specs", "ant16_phi1", "ant16_phi2",
-                                     "--jobs", "2", "--save", str(save)])
+                                     "--jobs", "2", "--save", str(save),
+                                     "--brace=-1,100"])  # a brace that never fires
     table2_ant.main()
     saved = json.loads(save.read_text())
     assert list(saved["rows"]) == ["ant16_phi1", "ant16_phi2"]
     assert saved["agents"] == ["ant16rooms_cpu"] and saved["episodes"] == 2
+    assert saved["brace"] == "-1,100"  # the children got it, negative number and all
     from gcrl_ltl.acting.agent import LTLAgent
 
-    agent = LTLAgent.load("ant16rooms_cpu")
+    agent = LTLAgent.load("ant16rooms_cpu", brace=False)
     assert saved["rows"]["ant16_phi1"]["ablation"] == [
         table2_ant.success_rate(agent, "ant16_phi1", 2, 0, True)]
     assert "processes at once" in capsys.readouterr().out
@@ -89,7 +91,7 @@ def test_bad_agents_are_refused_in_one_line(monkeypatch, capsys):
     assert "--primitive-temperature must be > 0, got -0.5" in capsys.readouterr().err
 
 
-def test_merge_keeps_apart_runs_with_and_without_the_stall_rule(tmp_path, capsys):
+def test_merge_keeps_apart_runs_with_and_without_each_acting_rule(tmp_path, capsys):
     older = _save(tmp_path / "a.json", ["s0"], {"ant16_phi1": ([1.0], [0.5])})  # before it
     off = _save(tmp_path / "b.json", ["s1"], {"ant16_phi1": ([0.5], [0.5])}, unstick="off")
     on = _save(tmp_path / "c.json", ["s2"], {"ant16_phi1": ([0.0], [0.5])}, unstick="100,1")
@@ -97,6 +99,10 @@ def test_merge_keeps_apart_runs_with_and_without_the_stall_rule(tmp_path, capsys
     assert "stall rule (--unstick) off" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="stall rule"):
         table2_ant.merge([off, on])
+    braced = _save(tmp_path / "d.json", ["s3"], {"ant16_phi1": ([0.0], [0.5])}, unstick="off",
+                   brace="0.9,0.75")
+    with pytest.raises(SystemExit, match="brace rule"):
+        table2_ant.merge([older, braced])
 
 
 def test_a_bad_stall_rule_is_refused_in_one_line(monkeypatch, capsys):

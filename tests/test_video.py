@@ -237,7 +237,7 @@ def test_run_video_refuses_a_bad_file_before_running(capsys, tmp_path):
 
 def test_run_plot_grid_and_gif(letters_agent, monkeypatch, capsys, tmp_path):
     monkeypatch.setattr("gcrl_ltl.commands.agent_cli._load_agent",
-                        lambda name, primitive_temperature=None, unstick=None: letters_agent)
+                        lambda name, **acting: letters_agent)
     png, gif = tmp_path / "grid.png", tmp_path / "run.gif"
     assert main(["run", "letters", "F(a & F b)", "--episodes", "3", "--timeout", "12",
                  "--plot", str(png), "--video", str(gif)]) == 0

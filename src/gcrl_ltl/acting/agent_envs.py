@@ -66,6 +66,10 @@ class AgentEnv:
             ``envs_mjx.spec.AgentSettings``).
         unstick: ``(window, distance)`` of the stall rule (``AgentSettings.unstick``;
             :func:`gcrl_ltl.acting.execution.stalled_in_place`), or None.
+        brace: ``(min_up, max_height)`` of the brace rule (``AgentSettings.brace``;
+            :func:`gcrl_ltl.acting.holding.tipping`), or None.
+        posture: ``state -> float[2]``, the up axis' z and the height of the body
+            (``EnvSpec.posture``), or None.
     """
 
     name: str
@@ -86,6 +90,8 @@ class AgentEnv:
     replan_every: int = 0
     can_stay: bool = True
     unstick: tuple[int, float] | None = None
+    brace: tuple[float, float] | None = None
+    posture: Callable[[Any], jax.Array] | None = None
 
 
 def drawing(spec: EnvSpec) -> Callable[..., str]:
@@ -101,7 +107,8 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
               timeout: int, primitives: str | None = None,
               trained_temperature: float = 1.0, primitives_near: str | Path | None = None,
               primitive_temperature: float | None = None,
-              unstick: tuple[int, float] | bool | None = None, **overrides: Any) -> AgentEnv:
+              unstick: tuple[int, float] | bool | None = None,
+              brace: tuple[float, float] | bool | None = None, **overrides: Any) -> AgentEnv:
     """The agent's view of environment ``name`` (settings from its spec).
 
     Args:
@@ -119,6 +126,9 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
             an agent over primitives).
         unstick: the stall rule's ``(window, distance)`` instead of the spec's
             (``AgentSettings.unstick``); False turns it off; None: the spec's.
+        brace: the brace rule's ``(min_up, max_height)`` instead of the spec's
+            (``AgentSettings.brace``; only for an env with a posture and primitives);
+            False turns it off; None: the spec's.
         **overrides: env config fields to change (e.g. ``layout_pool_seed``). Envs
             with layout splits (``spec.layout_splits``) are evaluated on held-out
             layouts, ``layout_split="test"``, unless this names another split.
@@ -132,6 +142,11 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
         if not primitive_temperature > 0:
             raise ValueError(f"the primitive temperature must be > 0: {primitive_temperature}")
     unstick = settings.unstick if unstick is None else check_unstick(unstick)
+    brace = settings.brace if brace is None else check_brace(brace)
+    if brace and not (spec.posture and primitives):
+        raise ValueError(f"the brace rule needs a body that can tip and an agent over "
+                         f"primitive skills; the {name} agent has "
+                         + ("no primitives" if spec.posture else "no posture (EnvSpec.posture)"))
     if spec.layout_splits:
         overrides = {"layout_split": "test", **overrides}
     base = envs_mjx.make(name, **{**(env_config or {}), **overrides})
@@ -152,7 +167,7 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
                     omega=settings.omega, action_scores=settings.action_scores,
                     avoid_temperature=settings.avoid_temperature, combines=combines,
                     replan_every=settings.replan_every, can_stay=settings.can_stay,
-                    unstick=unstick)
+                    unstick=unstick, brace=brace, posture=spec.posture)
 
 
 def check_unstick(unstick: tuple[int, float] | bool) -> tuple[int, float] | None:
@@ -176,6 +191,45 @@ def check_unstick(unstick: tuple[int, float] | bool) -> tuple[int, float] | None
     return int(window), float(distance)
 
 
+def check_brace(brace: tuple[float, float] | bool) -> tuple[float, float] | None:
+    """The brace rule's ``(min_up, max_height)`` (the up axis' z in [−1, 1], a height
+    > 0), or None for False (off).
+
+    Raises:
+        ValueError: anything else, in one line.
+    """
+    if brace is False:
+        return None
+    try:
+        min_up, max_height = (float(x) for x in brace)
+        ok = -1.0 <= min_up <= 1.0 and max_height > 0
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ValueError("brace must be (min_up, max_height), an up-axis z in [-1, 1] and "
+                         f"a height > 0, or False (off); got {brace!r}")
+    return min_up, max_height
+
+
+def _parse_rule(text: str, check: Callable[[Any], Any], first: type, form: str,
+                example: str) -> Any:
+    """``"off"`` → False, ``"A,B"`` → ``check((first(A), float(B)))``: the command lines'
+    form of an acting rule's pair.
+
+    Raises:
+        ValueError: not of either form, or refused by ``check``.
+    """
+    if text.strip().lower() == "off":
+        return False
+    parts = text.split(",")
+    if len(parts) == 2:
+        try:
+            return check((first(parts[0]), float(parts[1])))
+        except ValueError:
+            pass
+    raise ValueError(f"expected {form} (e.g. {example}) or off, got {text!r}")
+
+
 def parse_unstick(text: str) -> tuple[int, float] | bool:
     """``"off"`` → False, ``"100,0.5"`` → ``(100, 0.5)`` (the command lines' form of
     :func:`check_unstick`'s argument).
@@ -183,15 +237,17 @@ def parse_unstick(text: str) -> tuple[int, float] | bool:
     Raises:
         ValueError: not of either form.
     """
-    if text.strip().lower() == "off":
-        return False
-    parts = text.split(",")
-    if len(parts) == 2:
-        try:
-            return check_unstick((int(parts[0]), float(parts[1])))
-        except ValueError:
-            pass
-    raise ValueError(f"expected WINDOW,DISTANCE (e.g. 100,0.5) or off, got {text!r}")
+    return _parse_rule(text, check_unstick, int, "WINDOW,DISTANCE", "100,0.5")
+
+
+def parse_brace(text: str) -> tuple[float, float] | bool:
+    """``"off"`` → False, ``"0.9,0.75"`` → ``(0.9, 0.75)`` (the command lines' form of
+    :func:`check_brace`'s argument).
+
+    Raises:
+        ValueError: not of either form.
+    """
+    return _parse_rule(text, check_brace, float, "MIN_UP,MAX_HEIGHT", "0.9,0.75")
 
 
 def ended_stays(state: Any, next_state: Any) -> Any:

@@ -51,6 +51,13 @@ Nothing here names an env or a proposition: the rule needs primitives with
 world-frame axes (``env.commands``), ``setup.position`` and the decision of the
 reach-avoid rule. Envs without primitives step towards ``g`` (the reach-avoid
 decision).
+
+The same step braces a body that can tip (``AgentSettings.brace``, :func:`tipping`):
+where the z of its up axis drops below ``min_up`` or its height rises above
+``max_height`` (``setup.posture``, from ``EnvSpec.posture``), it sends zero torques
+instead of whatever was decided. The Ant's falls are jumps that turn the torso over in
+about 20 steps; limp legs let it drop onto its belly instead (Table 2's falls 10.2 →
+6.5 %, docs/ant16rooms.md, *Braced*).
 """
 
 from __future__ import annotations
@@ -133,6 +140,13 @@ def region_value(v: jax.Array, pos: jax.Array) -> jax.Array:
     return jnp.where(wanted.any(), jnp.min(jnp.where(wanted, v, jnp.inf)), 0.0)
 
 
+def tipping(posture: jax.Array, min_up: float, max_height: float) -> jax.Array:
+    """bool[...]: the body tips (the z of its up axis below ``min_up``) or rises (its
+    height above ``max_height``); ``posture float[..., 2]`` is ``EnvSpec.posture``'s
+    (up axis' z, height)."""
+    return (posture[..., 0] < min_up) | (posture[..., 1] > max_height)
+
+
 def acting(setup: Any) -> Callable[..., Any]:
     """``(state, decision, hold, previous_xy[2], approach, value) -> state``: one env step
     for one episode.
@@ -142,8 +156,9 @@ def acting(setup: Any) -> Callable[..., Any]:
     (V(s, g) of the target, :func:`region_value`) brakes on the way into a hold region
     when :func:`approach_brakes` says so (unless the danger rule fired, or
     ``setup.hold_approach`` is off); otherwise the decision is stepped as
-    :attr:`AgentEnv.act` does. An ended episode stays as it ended
-    (:func:`~gcrl_ltl.acting.agent_envs.ended_stays`).
+    :attr:`AgentEnv.act` does. With ``setup.brace``, a body that is :func:`tipping`
+    gets zero torques instead, whatever was decided. An ended episode stays as it
+    ended (:func:`~gcrl_ltl.acting.agent_envs.ended_stays`).
     """
     env = setup.env
     if not (hasattr(env, "primitive_actions") and hasattr(env, "step_continuous")):
@@ -154,6 +169,7 @@ def acting(setup: Any) -> Callable[..., Any]:
     axes = command_axis(jnp.asarray(env.commands))  # [A, 2]
 
     pre_brake = bool(getattr(setup, "hold_approach", True))
+    brace = getattr(setup, "brace", None)
 
     def step(state, d: Decision, hold, prev, approach, value):
         acts = env.primitive_actions(state.obs)  # [A, action_size]
@@ -168,6 +184,9 @@ def acting(setup: Any) -> Callable[..., Any]:
             slow_in = approach & ~d.avoiding & approach_brakes(value, velocity)
             normal = jnp.where(slow_in, brake_action(acts, axes, velocity), normal)
         still = hold_action(acts, axes, d.goal_action, velocity)
-        return ended_stays(state, env.step_continuous(state, jnp.where(hold, still, normal)))
+        action = jnp.where(hold, still, normal)
+        if brace:
+            action = jnp.where(tipping(setup.posture(state), *brace), 0.0, action)
+        return ended_stays(state, env.step_continuous(state, action))
 
     return step

@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from gcrl_ltl.commands import run_report
 from gcrl_ltl.commands.cli import (
@@ -42,13 +44,13 @@ def _writable(option: str, path: str) -> None:
         raise CommandError(str(e)) from None
 
 
-def _load_agent(name: str, primitive_temperature: float | None = None,
-                unstick: tuple[int, float] | bool | None = None):
-    """The agent of a checkpoint (its primitives acted at ``primitive_temperature``, and
-    the stall rule at ``unstick``, where given); a missing one, or a temperature for an
-    agent without primitives, is a usage error (exit 2), a damaged or inconsistent file a
-    failure (exit 1). Turns on the persistent compilation cache
-    (:mod:`gcrl_ltl.training.compile_cache`) for the rollout that follows."""
+def _load_agent(name: str, **acting: Any):
+    """The agent of a checkpoint, with the acting settings given (``primitive_temperature``,
+    ``unstick``, ``brace`` of :meth:`LTLAgent.load`; :func:`_acting`); a missing one, a
+    temperature for an agent without primitives or a brace for an env without a posture
+    is a usage error (exit 2), a damaged or inconsistent file a failure (exit 1). Turns
+    on the persistent compilation cache (:mod:`gcrl_ltl.training.compile_cache`) for the
+    rollout that follows."""
     from gcrl_ltl.acting import agent_envs
     from gcrl_ltl.acting.agent import LTLAgent
     from gcrl_ltl.training import compile_cache
@@ -60,8 +62,7 @@ def _load_agent(name: str, primitive_temperature: float | None = None,
         path = agent_envs.resolve(name)
         if path.stem != Path(name).stem:  # an env's name stood for its shipped agent
             print(f"agent: {path.stem}, the shipped agent of {name}")
-        return LTLAgent.load(str(path), primitive_temperature=primitive_temperature,
-                             unstick=unstick)
+        return LTLAgent.load(str(path), **acting)
     except CheckpointMismatchError as e:
         raise CommandFailed(str(e)) from None
     except (FileNotFoundError, ValueError) as e:
@@ -81,19 +82,35 @@ def _common_run_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--primitive-temperature", type=positive, metavar="T",
                         help="agents over primitive skills (ZoneEnv, the Ant): act them at "
                              "action scale T (default: the agent's own)")
-    parser.add_argument("--unstick", type=_unstick, metavar="W,D|off",
+    parser.add_argument("--unstick", type=_rule("parse_unstick"), metavar="W,D|off",
                         help="draw actions from the policy where the agent moved less than D "
                              "in the last W steps on its way to a target; off: never "
                              "(default: the env's AgentSettings.unstick)")
+    parser.add_argument("--brace", type=_rule("parse_brace"), metavar="UP,Z|off",
+                        help="send zero torques while the body tips (its up axis' z below "
+                             "UP) or rises (height above Z); off: never (default: the "
+                             "env's AgentSettings.brace)")
 
 
-def _unstick(text: str) -> tuple[int, float] | bool:
-    from gcrl_ltl.acting.agent_envs import parse_unstick
+def _acting(args: argparse.Namespace) -> dict[str, Any]:
+    """The acting settings given on the command line (``--primitive-temperature``,
+    ``--unstick``, ``--brace``), as :meth:`LTLAgent.load`'s keywords."""
+    given = {"primitive_temperature": args.primitive_temperature,
+             "unstick": args.unstick, "brace": args.brace}
+    return {k: v for k, v in given.items() if v is not None}
 
-    try:
-        return parse_unstick(text)
-    except ValueError as e:
-        raise argparse.ArgumentTypeError(str(e)) from None
+
+def _rule(parser_name: str) -> Callable[[str], Any]:
+    """An argparse type of an acting rule's pair, parsed by ``agent_envs.<parser_name>``
+    (imported when the option is read)."""
+    def parse(text: str) -> Any:
+        from gcrl_ltl.acting import agent_envs
+
+        try:
+            return getattr(agent_envs, parser_name)(text)
+        except ValueError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+    return parse
 
 
 def _batch_size(agent, args: argparse.Namespace) -> int:
@@ -296,7 +313,7 @@ def configure_eval(parser: argparse.ArgumentParser) -> Handler:
     def handler(args: argparse.Namespace) -> int:
         from gcrl_ltl.evaluation.suites import run_table, suite_families
 
-        agent = _load_agent(args.agent, args.primitive_temperature, args.unstick)
+        agent = _load_agent(args.agent, **_acting(args))
         try:
             families = suite_families(agent.setup.name, args.suite)
         except ValueError as e:
@@ -334,7 +351,7 @@ def configure_run(parser: argparse.ArgumentParser) -> Handler:
             _check_plot(args.plot)
         if args.video is not None:
             _check_video(args.video)
-        agent = _load_agent(args.agent, args.primitive_temperature, args.unstick)
+        agent = _load_agent(args.agent, **_acting(args))
         try:
             if args.video:
                 from gcrl_ltl.rendering.recording import RecordingError, record
