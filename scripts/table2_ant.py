@@ -66,8 +66,8 @@ def success_rate(agent: LTLAgent, family: str, episodes: int, seed: int,
 
 
 RULES = {"unstick": "stall rule", "brace": "brace rule"}
-"""The acting rules a ``--save`` file records as their option writes them (``off`` where a
-file predates the rule)."""
+"""The acting rules (``agent_envs.RULE_PARSERS``) a ``--save`` file records as their option
+writes them (``off`` where a file predates the rule)."""
 
 
 def print_header(agents: list[str], episodes: int, seed: int, device: str,
@@ -91,8 +91,10 @@ def print_row(family: str, ours: list[float], ablation: list[float], seconds: fl
 
 def rule_texts(agent: LTLAgent) -> dict[str, str]:
     """The agent's acting rules as their options write them (``A,B`` or ``off``)."""
-    return {k: "off" if getattr(agent.setup, k) is None
-            else "{:g},{:g}".format(*getattr(agent.setup, k)) for k in RULES}
+    def text(pair):  # a whole number as itself (a window of 10**6 steps is no "1e+06")
+        return "off" if pair is None else ",".join(
+            str(x) if isinstance(x, int) else f"{x:g}" for x in pair)
+    return {k: text(getattr(agent.setup, k)) for k in RULES}
 
 
 def saved_rules(run: dict) -> dict[str, str]:
@@ -237,7 +239,7 @@ def main() -> None:
     for rule in RULES:
         try:
             if getattr(args, rule) is not None:
-                acting[rule] = getattr(agent_envs, f"parse_{rule}")(getattr(args, rule))
+                acting[rule] = agent_envs.RULE_PARSERS[rule](getattr(args, rule))
         except ValueError as err:
             parser.error(f"--{rule}: {err}")
     families = tuple(args.specs or suites("ant16rooms")["paper"])

@@ -250,6 +250,12 @@ def parse_brace(text: str) -> tuple[float, float] | bool:
     return _parse_rule(text, check_brace, float, "MIN_UP,MAX_HEIGHT", "0.9,0.75")
 
 
+RULE_PARSERS: dict[str, Callable[[str], Any]] = {"unstick": parse_unstick,
+                                                 "brace": parse_brace}
+"""The acting rules that command lines set (``--unstick``, ``--brace``; the keywords of
+:func:`agent_env`), each with the parser of its option's text."""
+
+
 def ended_stays(state: Any, next_state: Any) -> Any:
     """``next_state``, or ``state`` itself where the env has ended the episode
     (``state.done``: the Ant fell, or the physics gave NaNs): an episode is over once its

@@ -82,11 +82,11 @@ def _common_run_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--primitive-temperature", type=positive, metavar="T",
                         help="agents over primitive skills (ZoneEnv, the Ant): act them at "
                              "action scale T (default: the agent's own)")
-    parser.add_argument("--unstick", type=_rule("parse_unstick"), metavar="W,D|off",
+    parser.add_argument("--unstick", type=_rule("unstick"), metavar="W,D|off",
                         help="draw actions from the policy where the agent moved less than D "
                              "in the last W steps on its way to a target; off: never "
                              "(default: the env's AgentSettings.unstick)")
-    parser.add_argument("--brace", type=_rule("parse_brace"), metavar="UP,Z|off",
+    parser.add_argument("--brace", type=_rule("brace"), metavar="UP,Z|off",
                         help="send zero torques while the body tips (its up axis' z below "
                              "UP) or rises (height above Z); off: never (default: the "
                              "env's AgentSettings.brace)")
@@ -100,14 +100,14 @@ def _acting(args: argparse.Namespace) -> dict[str, Any]:
     return {k: v for k, v in given.items() if v is not None}
 
 
-def _rule(parser_name: str) -> Callable[[str], Any]:
-    """An argparse type of an acting rule's pair, parsed by ``agent_envs.<parser_name>``
-    (imported when the option is read)."""
+def _rule(name: str) -> Callable[[str], Any]:
+    """An argparse type of acting rule ``name``'s pair, parsed by
+    ``agent_envs.RULE_PARSERS[name]`` (imported when the option is read)."""
     def parse(text: str) -> Any:
         from gcrl_ltl.acting import agent_envs
 
         try:
-            return getattr(agent_envs, parser_name)(text)
+            return agent_envs.RULE_PARSERS[name](text)
         except ValueError as e:
             raise argparse.ArgumentTypeError(str(e)) from None
     return parse
