@@ -331,6 +331,9 @@ class Ant16RoomsConfig:
     the paper's start; π: any heading, for training the primitives)."""
     healthy_z: tuple[float, float] = (0.2, 1.0)
     """The episode ends when the torso's z leaves this range (Brax's ant)."""
+    min_up: float = -1.0
+    """The episode also ends when the z of the torso's up axis drops below this (−1: never,
+    Brax's ant; a torso on its side reads 0, on its back −1)."""
     contact_forces: bool = False
     """Fill MuJoCo's `cfrc_ext` (external forces on the bodies, contacts included; read it
     with `external_forces`) after every env step with `mjx.rne_postconstraint`, for the
@@ -561,10 +564,14 @@ class Ant16Rooms(Env):
                              done=done.astype(jnp.float32))
 
     def healthy(self, data: mjx.Data) -> jax.Array:
-        """bool[]: the torso's z is within `healthy_z` (False for NaN)."""
+        """bool[]: the torso's z is within `healthy_z` and its up axis' z is at least
+        `min_up` (False for NaN)."""
         lo, hi = self.config.healthy_z
         z = data.qpos[2]
-        return (z >= lo) & (z <= hi)
+        ok = (z >= lo) & (z <= hi)
+        if self.config.min_up > -1.0:
+            ok = ok & (up_axis_z(data.qpos[3:7]) >= self.config.min_up)
+        return ok
 
     def labels(self, state: State) -> jax.Array:
         """The labelling function L.
@@ -652,8 +659,12 @@ def ant_skill_reward(state: State, next_state: State, action: jax.Array, velocit
 
 
 ANT_SKILLS = SkillSpec(
-    checkpoint="ant_primitives",
+    checkpoint="ant_primitives_upright",
     train_overrides=frozen(maze=False, contact_forces=True, reset_yaw=float(np.pi)),
+    # a training episode ends where a fall begins (the brace rule's thresholds): at the
+    # agent's 0.7, 1.1 % of 1000-step runs fall against 14.1 % without (docs/ant16rooms.md,
+    # *Upright primitives*)
+    train_only_overrides=frozen(healthy_z=(0.2, 0.75), min_up=0.9),
     sensors=ant_skill_sensors,
     sensor_size=SENSOR_SIZE,
     planar_position=ant_skill_position,
@@ -735,8 +746,8 @@ def _ant_preset(num_envs: int, buffer_size: int, eval_envs: int, primitives: str
     the 13 other free rooms (`env.train_config.start_rooms`) with hindsight up to 400
     made the CPU agent worse (README). ``primitives``: the skills' checkpoint (both
     presets' are shipped, so either trains right after install) and the temperature they
-    are trained and acted at: 0.7 for both (the GPU-trained skills fall in under 5 % of
-    300-step runs at 0.7 and in 19–27 % at 1.0, the CPU-trained ones in 9–19 % at 0.7;
+    are trained and acted at: 0.7 for both (the GPU preset's upright skills fall in 1.1 % of
+    1000-step runs at 0.7, the CPU-trained ones in 9–19 % of 300-step runs;
     docs/ant16rooms.md). ``recipe``: settings on top (the GPU preset's
     :data:`_DRAWN_ACTIONS`, which also trains for 6.9e6 env steps, 27 updates)."""
     return {
@@ -756,11 +767,16 @@ def _position(state: State) -> jax.Array:
     return state.pipeline_state.qpos[:2]
 
 
+def up_axis_z(quaternion: jax.Array) -> jax.Array:
+    """``float[...]``: the world z of the torso's up axis, from its unit quaternion
+    ``float[..., 4]`` (w, x, y, z): 1 upright, 0 on its side, −1 on its back."""
+    return 1.0 - 2.0 * (quaternion[..., 1] ** 2 + quaternion[..., 2] ** 2)
+
+
 def _posture(state: State) -> jax.Array:
-    """float[2]: the z of the torso's up axis (from its quaternion w, x, y, z) and its
-    height."""
+    """float[2]: the z of the torso's up axis and its height."""
     q = state.pipeline_state.qpos
-    return jnp.stack([1.0 - 2.0 * (q[4] ** 2 + q[5] ** 2), q[2]])
+    return jnp.stack([up_axis_z(q[3:7]), q[2]])
 
 
 def _layout(state: State) -> dict:
@@ -774,8 +790,8 @@ SPEC = EnvSpec(
     # One high-level action = one env step of a mix of the primitives (16 actions); when
     # avoiding, the blocked goal action is taken (a sum of two gaits' torques is no gait).
     # A GCSL policy parks beside a room's centre, or pushes against a wall by a door, at
-    # a fixed point of its own mode: drawn from the policy after 100 steps (5 s) within
-    # 1 m, it moves on (Table 2 on an H100, docs/ant16rooms.md, *Unstuck*). A fall turns
+    # a fixed point of its own mode: drawn nearly uniformly after 100 steps (5 s) within
+    # 1 m, it moves on (docs/ant16rooms.md, *Unstuck*, *Upright primitives*). A fall turns
     # the torso over in ~20 steps after it tips below up-z 0.9 or rises above 0.75 m:
     # zero torques there cut Table 2's falls from 10.2 % to 6.5 % (*Braced*).
     agent=AgentSettings(sigma=0.9, exclusive=True, action_scores="policy",
@@ -783,7 +799,7 @@ SPEC = EnvSpec(
                         unstick=(100, 1.0), brace=(0.9, 0.75)),
     presets=frozen(
         ant16rooms=frozen(_ant_preset(num_envs=256, buffer_size=3_000_000, eval_envs=512,
-                                      primitives="ant_primitives",
+                                      primitives="ant_primitives_upright",
                                       primitive_temperature=0.7, recipe=_DRAWN_ACTIONS)),
         ant16rooms_cpu=frozen(_ant_preset(num_envs=64, buffer_size=1_000_000, eval_envs=64,
                                           primitives="ant_primitives_cpu",
@@ -811,9 +827,10 @@ SPEC = EnvSpec(
     posture=_posture,
     draw="gcrl_ltl.rendering.plotting:plot_ant16rooms",
     skills=ANT_SKILLS,
-    # the GPU preset's seed 0 trained alone on an H100: the best mean over Table 2's
-    # φ1–φ8 of the four shipped GPU runs (docs/ant16rooms.md, *The preset alone*)
-    shipped_agent="ant16rooms_gpu_h100",
+    # the GPU preset's seed 0 over the upright primitives (one H200): Table 2's planned
+    # mean level with the H100 run's, its random path far below it (docs/ant16rooms.md,
+    # *Upright primitives*)
+    shipped_agent="ant16rooms_upright",
 )
 """Ant-16rooms for the rest of the project (`envs_mjx.spec`). φ8 counts as a success
 after two completed loops: three accepting visits (the first arrival at (2,0) or (0,2)

@@ -75,12 +75,14 @@ class AgentSettings:
         zone or room); False where every action moves it elsewhere (LetterWorld's
         cells), and the planner then keeps holds such as `FG a` as a last resort
         (`planner.planning.graph`).
-      unstick: `(window, distance)`: where the agent's position has moved less than
-        `distance` over the last `window` steps while it travels to a target (not in a
-        hold), it draws its actions from the policy, `softmax(score)`, instead of taking
-        the best one, until it moves again (a policy that parks beside a goal, or
-        pushes against a wall next to a door, is at a fixed point of its own mode);
-        None: always the best action.
+      unstick: `(window, distance[, temperature])`: where the agent's position has moved
+        less than `distance` over the last `window` steps while it travels to a target
+        (not in a hold), it draws its actions from `softmax(score / temperature)`
+        (default `gcrl_ltl.acting.execution.STALL_TEMPERATURE`, nearly uniform; 1 draws
+        from the policy itself) instead of taking the best one,
+        until it moves again (a policy that parks beside a goal, or pushes into a
+        wall's corner next to a door, is at a fixed point of its own mode); None:
+        always the best action.
       brace: `(min_up, max_height)`: where the body tips (the z of its up axis,
         `EnvSpec.posture`, is below `min_up`) or rises (its height is above
         `max_height`), the agent sends zero torques until it is steady again: a legged
@@ -97,7 +99,7 @@ class AgentSettings:
     primitive_temperature: float | None = 1.0
     replan_every: int = 0
     can_stay: bool = True
-    unstick: tuple[int, float] | None = None
+    unstick: tuple[int, float] | tuple[int, float, float] | None = None
     brace: tuple[float, float] | None = None
 
     def acting_temperature(self, trained: float) -> float:
@@ -111,7 +113,10 @@ class SkillSpec:
 
     Attributes:
       checkpoint: name of the committed primitive weights (`checkpoints/<name>.npz`).
-      train_overrides: env config for training the skills (e.g. no walls).
+      train_overrides: env config for training and evaluating the skills (e.g. no walls).
+      train_only_overrides: env config on top of ``train_overrides`` while the skills
+        train, not while they are evaluated (the Ant: the episode ends where a fall
+        begins, so that the skills learn to keep upright).
       sensors: `obs[..., O'] -> float[..., S]`, what a skill observes; reads fixed
         indices of the env's observation (`O' >= O`: wrappers such as the goal-
         conditioned env append features after the env's `O`).
@@ -136,6 +141,7 @@ class SkillSpec:
     episode_length: int = 300
     ppo: Mapping[str, Any] = dataclasses.field(default_factory=frozen)
     commands: str = "single"
+    train_only_overrides: Mapping[str, Any] = dataclasses.field(default_factory=frozen)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -168,7 +174,7 @@ class EnvSpec:
         down) and the body's height, for `AgentSettings.brace`; None: the env has no
         body that can tip.
       shipped_agent: the shipped checkpoint that the env's name stands for where no
-        checkpoint has that name (`gcrl-ltl run ant16rooms ...` runs `ant16rooms_gpu_h100`);
+        checkpoint has that name (`gcrl-ltl run ant16rooms ...` runs `ant16rooms_upright`);
         None: the checkpoint named as the env, if any.
     """
 

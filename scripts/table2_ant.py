@@ -23,7 +23,7 @@ machines) without running anything. ``--jobs N`` runs the φ in N processes at o
 mostly idle, four at once took 15 min of wall time for rows that took 37 min one after
 the other (H200, three agents, 200 episodes); on a 2-core CPU it gains nothing.
 ``--primitive-temperature T`` acts every agent's primitives at action scale T instead of
-the one it was trained with, ``--unstick W,D|off`` sets the stall rule
+the one it was trained with, ``--unstick W,D[,T]|off`` sets the stall rule
 (``AgentSettings.unstick``; off: the agent always takes its policy's mode) and ``--brace
 UP,Z|off`` the brace rule (``AgentSettings.brace``; off: the agent never goes limp); files
 of different settings are not merged (files written before a rule existed count as off).
@@ -219,7 +219,7 @@ def main() -> None:
     parser.add_argument("--primitive-temperature", type=float, default=None, metavar="T",
                         help="act the agents' primitives at this action scale (default: "
                              "each agent's own)")
-    parser.add_argument("--unstick", default=None, metavar="W,D|off",
+    parser.add_argument("--unstick", default=None, metavar="W,D[,T]|off",
                         help="the stall rule (default: the env's AgentSettings.unstick)")
     parser.add_argument("--brace", default=None, metavar="UP,Z|off",
                         help="the brace rule (default: the env's AgentSettings.brace)")

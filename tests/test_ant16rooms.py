@@ -6,6 +6,7 @@ Ant step takes ~20 s to compile on a CPU.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 
 import jax
@@ -253,6 +254,20 @@ def test_idle_unhealthy_and_nan(physics):
     assert done[7].all() and np.all(obs[7] == 0.0)  # NaN physics: done, obs zeroed
 
 
+def test_min_up_ends_episodes_of_a_tilted_torso(env):
+    # up_axis_z of a torso turned about x by 0, 45, 90 and 180 degrees: 1, cos 45°, 0, -1
+    angles = np.radians([0.0, 45.0, 90.0, 180.0])
+    quats = np.stack([np.cos(angles / 2), np.sin(angles / 2), 0 * angles, 0 * angles], 1)
+    np.testing.assert_allclose(A.up_axis_z(jnp.asarray(quats)), [1, np.sqrt(0.5), 0, -1],
+                               atol=1e-6)
+    strict = copy.copy(env)
+    strict.config = dataclasses.replace(env.config, min_up=0.9)
+    data = env.reset_to(None, jnp.zeros(2)).pipeline_state
+    tilted = data.replace(qpos=data.qpos.at[3:7].set(jnp.asarray(quats[1], jnp.float32)))
+    assert bool(env.healthy(tilted)) and bool(env.healthy(data))  # default: no limit
+    assert not bool(strict.healthy(tilted)) and bool(strict.healthy(data))
+
+
 def test_plot_ant16rooms(tmp_path):
     from gcrl_ltl.rendering.plotting import plot_ant16rooms
 
@@ -282,10 +297,12 @@ PHI2 = "F((room_0_2 | room_2_0) & F room_2_2)"
 @pytest.mark.parametrize("agent_name, formula", [
     ("ant16rooms_gpu", PHI1), ("ant16rooms_gpu_s1", PHI1), ("ant16rooms_gpu_s2", PHI1),
     ("ant16rooms_gpu", PHI2), ("ant16rooms_gpu_s1", PHI2),
-    ("ant16rooms_gpu_h100", PHI1), ("ant16rooms_gpu_h100", PHI2)])
+    ("ant16rooms_gpu_h100", PHI1), ("ant16rooms_gpu_h100", PHI2),
+    ("ant16rooms_upright", PHI1), ("ant16rooms_upright", PHI2)])
 def test_the_gpu_trained_values_route_past_no_obstacle(agent_name, formula):
-    # The shipped training seeds (and seed 0 retrained alone on an H100): from noisy
-    # starts in room (0, 0) their learned 𝒱 sends the plans by room (0, 2), not by
+    # The shipped training seeds (seed 0 retrained alone on an H100, and over the upright
+    # primitives): from noisy starts in room (0, 0) their learned 𝒱 sends the plans by
+    # room (0, 2), not by
     # (2, 0), whose way passes the obstacle of room (1, 0). Seed 2 sends φ2 by (2, 0)
     # (its −log 𝒱 of the two routes: 8.84 against 8.87), the one miss
     # (docs/ant16rooms.md, *A 𝒱 fitted on more legs*). Plans only.

@@ -44,7 +44,7 @@ TABLE = [
      "argument --timeout: expected an integer in 1..1000000, got '-3'"),
     (["run", "letters", "F a", "--sigma", "1e-300"], 2, "expected a number in (0, 1]"),
     (["run", "letters", "F a", "--unstick", "100"], 2,
-     "argument --unstick: expected WINDOW,DISTANCE (e.g. 100,0.5) or off, got '100'"),
+     "argument --unstick: expected WINDOW,DISTANCE[,TEMPERATURE] (e.g. 100,0.5) or off, got '100'"),
     (["run", "letters", "F a", "--brace", "2,0.75"], 2,
      "argument --brace: expected MIN_UP,MAX_HEIGHT (e.g. 0.9,0.75) or off, got '2,0.75'"),
     (["run", "letters", "F a", "--brace", "0.9,0.75"], 2,

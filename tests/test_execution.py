@@ -291,11 +291,12 @@ def test_unstick_settings_are_checked_in_one_line():
     from gcrl_ltl.acting.agent_envs import check_unstick, parse_unstick
 
     assert parse_unstick("off") is False and check_unstick(False) is None
-    assert parse_unstick("100,0.5") == (100, 0.5)
-    for bad in ("100", "0,0.5", "10,-1", "1.5,2", "a,b", "1,2,3"):
+    assert parse_unstick("100,0.5") == (100, 0.5, execution.STALL_TEMPERATURE)
+    assert parse_unstick("100,0.5,1") == (100, 0.5, 1.0) == check_unstick((100, 0.5, 1))
+    for bad in ("100", "0,0.5", "10,-1", "1.5,2", "a,b", "1,2,0", "1,2,3,4", "1,2,x"):
         with pytest.raises(ValueError, match="WINDOW,DISTANCE"):
             parse_unstick(bad)
-    for bad in ((0, 1.0), (True, 1.0), 3, (2, 0.0)):
+    for bad in ((0, 1.0), (True, 1.0), 3, (2, 0.0), (2, 1.0, -1.0), (2, 1.0, 1.0, 1.0)):
         with pytest.raises(ValueError, match="whole number of steps"):
             check_unstick(bad)
 

@@ -277,6 +277,13 @@ def test_skill_ppo_config():
     assert cfg.total_steps == 4_000_000 and cfg.policy_hidden == (64, 64) and cfg.seed == 3
     assert P.skill_ppo_config(ant.ANT_SKILLS, 1000).total_steps == 1000
     assert P.skills_of(ZoneEnv) is ZONE_SKILLS and P.skills_of(ant.Ant16Rooms) is ant.ANT_SKILLS
+    # the training-only overrides are env config fields; the Ant's end an episode where
+    # a fall begins (the brace rule's thresholds), and its skills are evaluated without them
+    strict = dataclasses.replace(ant.default_config(), **ant.ANT_SKILLS.train_overrides,
+                                 **ant.ANT_SKILLS.train_only_overrides)
+    assert strict.min_up == 0.9 and strict.healthy_z == (0.2, 0.75)
+    assert ant.SPEC.agent.brace == (strict.min_up, strict.healthy_z[1])
+    assert "min_up" not in ant.ANT_SKILLS.train_overrides and not ZONE_SKILLS.train_only_overrides
 
 
 @pytest.mark.slow

@@ -72,7 +72,7 @@ def test_an_agent_acts_its_primitives_at_the_temperature_asked_for():
 
 def test_an_env_name_without_a_checkpoint_stands_for_its_shipped_agent(tmp_path):
     default = envs_mjx.spec("ant16rooms").shipped_agent
-    assert default.startswith("ant16rooms_gpu")
+    assert default.startswith("ant16rooms_") and default != "ant16rooms_cpu"
     assert agent_envs.resolve("ant16rooms") == SHIPPED / f"{default}.npz"
     assert agent_envs.resolve("zones") == SHIPPED / "zones.npz"  # its own name first
     _copy("ant16rooms_cpu", tmp_path, "ant16rooms")

@@ -175,10 +175,10 @@ class LTLAgent:
 
         ``primitive_temperature=T`` acts an agent over primitive skills at action scale T
         instead of its own (its training's, or its env's ``AgentSettings``);
-        ``unstick=(window, distance)`` or ``False`` sets the stall rule instead of the
-        env's (``AgentSettings.unstick``), ``brace=(min_up, max_height)`` or ``False`` the
-        brace rule (``AgentSettings.brace``); the other keywords change fields of the env
-        config."""
+        ``unstick=(window, distance[, temperature])`` or ``False`` sets the stall rule
+        instead of the env's (``AgentSettings.unstick``), ``brace=(min_up, max_height)``
+        or ``False`` the brace rule (``AgentSettings.brace``); the other keywords change
+        fields of the env config."""
         ckpt, setup = agent_envs.load(name_or_path, **env_overrides)
         return cls(setup, ckpt.params, ckpt.goal_vectors,
                    ckpt.metadata.get("activation", "relu"),

@@ -64,8 +64,9 @@ class AgentEnv:
         replan_every: default schedule of replanning (``LTLAgent.run_tasks``; 0: once).
         can_stay: the agent can remain inside a proposition's region (planner option,
             ``envs_mjx.spec.AgentSettings``).
-        unstick: ``(window, distance)`` of the stall rule (``AgentSettings.unstick``;
-            :func:`gcrl_ltl.acting.execution.stalled_in_place`), or None.
+        unstick: ``(window, distance, temperature)`` of the stall rule
+            (``AgentSettings.unstick``; :func:`gcrl_ltl.acting.execution.stalled_in_place`;
+            the actions' temperature while stalled), or None.
         brace: ``(min_up, max_height)`` of the brace rule (``AgentSettings.brace``;
             :func:`gcrl_ltl.acting.holding.tipping`), or None.
         posture: ``state -> float[2]``, the up axis' z and the height of the body
@@ -89,7 +90,7 @@ class AgentEnv:
     combines: bool = False
     replan_every: int = 0
     can_stay: bool = True
-    unstick: tuple[int, float] | None = None
+    unstick: tuple[int, float, float] | None = None
     brace: tuple[float, float] | None = None
     posture: Callable[[Any], jax.Array] | None = None
 
@@ -107,7 +108,7 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
               timeout: int, primitives: str | None = None,
               trained_temperature: float = 1.0, primitives_near: str | Path | None = None,
               primitive_temperature: float | None = None,
-              unstick: tuple[int, float] | bool | None = None,
+              unstick: tuple[int, float] | tuple[int, float, float] | bool | None = None,
               brace: tuple[float, float] | bool | None = None, **overrides: Any) -> AgentEnv:
     """The agent's view of environment ``name`` (settings from its spec).
 
@@ -124,8 +125,8 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
             (``AgentSettings.acting_temperature``).
         primitive_temperature: act the primitives at this scale instead (> 0; only for
             an agent over primitives).
-        unstick: the stall rule's ``(window, distance)`` instead of the spec's
-            (``AgentSettings.unstick``); False turns it off; None: the spec's.
+        unstick: the stall rule's ``(window, distance[, temperature])`` instead of the
+            spec's (``AgentSettings.unstick``); False turns it off; None: the spec's.
         brace: the brace rule's ``(min_up, max_height)`` instead of the spec's
             (``AgentSettings.brace``; only for an env with a posture and primitives);
             False turns it off; None: the spec's.
@@ -141,7 +142,7 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
                              "without primitive skills")
         if not primitive_temperature > 0:
             raise ValueError(f"the primitive temperature must be > 0: {primitive_temperature}")
-    unstick = settings.unstick if unstick is None else check_unstick(unstick)
+    unstick = check_unstick(settings.unstick if unstick is None else unstick)
     brace = settings.brace if brace is None else check_brace(brace)
     if brace and not (spec.posture and primitives):
         raise ValueError(f"the brace rule needs a body that can tip and an agent over "
@@ -170,25 +171,31 @@ def agent_env(name: str, env_config: dict[str, Any] | None = None, *, gamma: flo
                     unstick=unstick, brace=brace, posture=spec.posture)
 
 
-def check_unstick(unstick: tuple[int, float] | bool) -> tuple[int, float] | None:
-    """The stall rule's ``(window, distance)`` (a whole number of steps ≥ 1, metres > 0),
-    or None for False (off).
+def check_unstick(unstick: tuple[int, float] | tuple[int, float, float] | bool | None
+                  ) -> tuple[int, float, float] | None:
+    """The stall rule's ``(window, distance, temperature)`` (a whole number of steps ≥ 1,
+    metres > 0, a temperature > 0; without one,
+    :data:`gcrl_ltl.acting.execution.STALL_TEMPERATURE`), or None for False or None (off).
 
     Raises:
         ValueError: anything else, in one line.
     """
-    if unstick is False:
+    from gcrl_ltl.acting.execution import STALL_TEMPERATURE
+
+    if unstick is False or unstick is None:
         return None
     try:
-        window, distance = unstick
-        ok = (int(window) == window and window >= 1 and not isinstance(window, bool)
-              and float(distance) > 0)
+        window, distance, temperature = (*unstick, STALL_TEMPERATURE)[:3]
+        ok = (len(unstick) in (2, 3) and int(window) == window and window >= 1
+              and not isinstance(window, bool) and float(distance) > 0
+              and float(temperature) > 0)
     except (TypeError, ValueError):
         ok = False
     if not ok:
-        raise ValueError("unstick must be (window, distance), a whole number of steps >= 1 "
-                         f"and a distance > 0, or False (off); got {unstick!r}")
-    return int(window), float(distance)
+        raise ValueError("unstick must be (window, distance[, temperature]), a whole number "
+                         "of steps >= 1, a distance > 0 and a temperature > 0, or False "
+                         f"(off); got {unstick!r}")
+    return int(window), float(distance), float(temperature)
 
 
 def check_brace(brace: tuple[float, float] | bool) -> tuple[float, float] | None:
@@ -211,10 +218,10 @@ def check_brace(brace: tuple[float, float] | bool) -> tuple[float, float] | None
     return min_up, max_height
 
 
-def _parse_rule(text: str, check: Callable[[Any], Any], first: type, form: str,
-                example: str) -> Any:
-    """``"off"`` → False, ``"A,B"`` → ``check((first(A), float(B)))``: the command lines'
-    form of an acting rule's pair.
+def _parse_rule(text: str, check: Callable[[Any], Any], types: tuple[type, ...],
+                required: int, form: str, example: str) -> Any:
+    """``"off"`` → False, ``"A,B[,C]"`` → ``check((types[0](A), types[1](B), ...))``: the
+    command lines' form of an acting rule (``required`` to ``len(types)`` numbers).
 
     Raises:
         ValueError: not of either form, or refused by ``check``.
@@ -222,22 +229,24 @@ def _parse_rule(text: str, check: Callable[[Any], Any], first: type, form: str,
     if text.strip().lower() == "off":
         return False
     parts = text.split(",")
-    if len(parts) == 2:
+    if required <= len(parts) <= len(types):
         try:
-            return check((first(parts[0]), float(parts[1])))
+            return check(tuple(kind(part) for kind, part in zip(types, parts, strict=False)))
         except ValueError:
             pass
     raise ValueError(f"expected {form} (e.g. {example}) or off, got {text!r}")
 
 
-def parse_unstick(text: str) -> tuple[int, float] | bool:
-    """``"off"`` → False, ``"100,0.5"`` → ``(100, 0.5)`` (the command lines' form of
+def parse_unstick(text: str) -> tuple[int, float, float] | bool:
+    """``"off"`` → False, ``"100,0.5"`` → ``(100, 0.5, STALL_TEMPERATURE)``,
+    ``"100,0.5,1"`` → ``(100, 0.5, 1.0)`` (the command lines' form of
     :func:`check_unstick`'s argument).
 
     Raises:
         ValueError: not of either form.
     """
-    return _parse_rule(text, check_unstick, int, "WINDOW,DISTANCE", "100,0.5")
+    return _parse_rule(text, check_unstick, (int, float, float), 2,
+                       "WINDOW,DISTANCE[,TEMPERATURE]", "100,0.5")
 
 
 def parse_brace(text: str) -> tuple[float, float] | bool:
@@ -247,7 +256,7 @@ def parse_brace(text: str) -> tuple[float, float] | bool:
     Raises:
         ValueError: not of either form.
     """
-    return _parse_rule(text, check_brace, float, "MIN_UP,MAX_HEIGHT", "0.9,0.75")
+    return _parse_rule(text, check_brace, (float, float), 2, "MIN_UP,MAX_HEIGHT", "0.9,0.75")
 
 
 RULE_PARSERS: dict[str, Callable[[str], Any]] = {"unstick": parse_unstick,
@@ -286,7 +295,7 @@ def resolve(name_or_path: str, near: str | Path | None = None) -> Path:
     checkpoint that names it, e.g. the primitives an agent was trained over, which
     ``gcrl-ltl train ENV --skills`` writes next to it), then among the shipped ones,
     and an environment's name that no checkpoint has stands for the shipped agent its
-    spec names (``EnvSpec.shipped_agent``: ``ant16rooms`` → ``ant16rooms_gpu_h100``).
+    spec names (``EnvSpec.shipped_agent``: ``ant16rooms`` → ``ant16rooms_upright``).
     """
     p = Path(name_or_path)
     local = [Path(near) / f"{name_or_path}.npz"] if near is not None and p.name == str(p) else []

@@ -48,9 +48,13 @@ MIN_WIDTH = 8
 #: without progress (where giving up costly avoidance did not help): the goal and blocked
 #: actions are then drawn from softmax(score / T), a random walk out of the loop.
 ESCAPE_TEMPERATURE = 0.05
-#: Temperature of the actions of an episode stalled in place (``AgentSettings.unstick``):
-#: with log π scores, softmax(score / 1) draws from the policy itself.
-STALL_TEMPERATURE = 1.0
+#: Temperature of the actions of an episode stalled in place where the stall rule names
+#: none (``AgentSettings.unstick``'s optional third number). With log π scores,
+#: softmax(score / 100) = π^0.01 (normalised) draws nearly uniformly among the actions not
+#: ruled out. Drawn from the policy itself (1.0), a GCSL Ant that walks into a wall's
+#: corner beside a door stays there: 13 of 48 φ6 episodes timed out so, against 2 at 100
+#: (docs/ant16rooms.md, *Upright primitives*).
+STALL_TEMPERATURE = 100.0
 
 
 class Tables(NamedTuple):
@@ -248,9 +252,12 @@ def make_segment(agent: Any, timeout: int, exclusive: bool):
     relative = setup.gamma ** -TARGET_LEAD if q_scores and TARGET_LEAD is not None else None
     turn_temperature = agent.turn_temperature
     unstick = setup.unstick
+    # (window, distance) or (window, distance, temperature)
+    window_distance, stall_temperature = ((unstick[:2], (*unstick, STALL_TEMPERATURE)[2])
+                                          if unstick else (None, STALL_TEMPERATURE))
 
     def rule(q, v, pos, neg, avoid, stay, sigma, rng, hold, explore, wander, tried, enters):
-        temperature = jnp.where(wander, STALL_TEMPERATURE,
+        temperature = jnp.where(wander, jnp.float32(stall_temperature),
                                 jnp.where(explore, ESCAPE_TEMPERATURE,
                                           jnp.float32(turn_temperature)))
         return reach_avoid(q, v, pos, neg, avoid, stay, sigma, rng, temperature=temperature,
@@ -271,8 +278,8 @@ def make_segment(agent: Any, timeout: int, exclusive: bool):
         # a detour that keeps failing is broken up by drawing the actions at random
         explore = c.stalled >= patience
         # a policy at a fixed point of its own mode (parked beside the goal, pushing
-        # against a wall) draws its actions from the policy until it moves again
-        wander = (stalled_in_place(c.xy, c.t, *unstick) & (pos != 0)
+        # into a wall's corner) draws its actions nearly uniformly until it moves again
+        wander = (stalled_in_place(c.xy, c.t, *window_distance) & (pos != 0)
                   & ~plans.hold[rows, c.ptr]) if unstick else jnp.zeros_like(explore)
         # actions already taken here for this plan step come last (no loops); only where
         # the position is the state (Q-scored moves: a robot at rest repeats its position)

@@ -82,9 +82,10 @@ def _common_run_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--primitive-temperature", type=positive, metavar="T",
                         help="agents over primitive skills (ZoneEnv, the Ant): act them at "
                              "action scale T (default: the agent's own)")
-    parser.add_argument("--unstick", type=_rule("unstick"), metavar="W,D|off",
-                        help="draw actions from the policy where the agent moved less than D "
-                             "in the last W steps on its way to a target; off: never "
+    parser.add_argument("--unstick", type=_rule("unstick"), metavar="W,D[,T]|off",
+                        help="draw actions from softmax(score / T) where the agent moved less "
+                             "than D in the last W steps on its way to a target (T: default "
+                             "100, nearly uniform; 1 draws from the policy); off: never "
                              "(default: the env's AgentSettings.unstick)")
     parser.add_argument("--brace", type=_rule("brace"), metavar="UP,Z|off",
                         help="send zero torques while the body tips (its up axis' z below "

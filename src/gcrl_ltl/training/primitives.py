@@ -25,7 +25,8 @@ on the 16 mixes (Ant), it also walks the diagonals (module notes below).
 
 **Training** (`PrimitiveTrainingEnv`, `train_primitives`): with the project's PPO
 (`gcrl_ltl.rl.ppo`), on the env built with the spec's `train_overrides` (no zones, no
-walls, no maze), episodes of the spec's length, each with a command drawn
+walls, no maze) and its `train_only_overrides` (the Ant: a stricter health, so that an
+episode ends where a fall begins), episodes of the spec's length, each with a command drawn
 uniformly from the training commands (redrawn after a step with probability
 `switch_prob`), rewarded by the spec's reward with v = planar displacement / dt
 along the command's axis.
@@ -551,15 +552,24 @@ def load_primitives(path: str | Path = DEFAULT_CHECKPOINT) -> tuple[nn.Params, d
     return ckpt.params["policy"], meta
 
 
-def _parse_overrides(cfg: PPOConfig, items: list[str]) -> PPOConfig:
-    """``FIELD=VALUE`` strings applied to ``cfg``, each parsed like its field (JSON for
-    tuples and booleans)."""
+def _parse_fields(like: Any, items: list[str]) -> dict[str, Any]:
+    """``FIELD=VALUE`` strings as ``{field: value}``, each value parsed like the field of
+    the dataclass instance ``like`` (JSON for tuples and booleans)."""
+    fields = {}
     for item in items:
-        name, value = item.split("=", 1)
-        kind = type(getattr(cfg, name))
+        name, sep, value = item.partition("=")
+        if not sep or not hasattr(like, name):
+            raise SystemExit(f"error: expected FIELD=VALUE with a field of "
+                             f"{type(like).__name__}, got {item!r}")
+        kind = type(getattr(like, name))
         parsed = json.loads(value) if kind in (tuple, bool) else kind(value)
-        cfg = dataclasses.replace(cfg, **{name: tuple(parsed) if kind is tuple else parsed})
-    return cfg
+        fields[name] = tuple(parsed) if kind is tuple else parsed
+    return fields
+
+
+def _parse_overrides(cfg: PPOConfig, items: list[str]) -> PPOConfig:
+    """``FIELD=VALUE`` strings applied to ``cfg`` (`_parse_fields`)."""
+    return dataclasses.replace(cfg, **_parse_fields(cfg, items))
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -579,6 +589,10 @@ def main(argv: list[str] | None = None) -> None:
                              "(default: the skill spec's)")
     parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                         help="PPOConfig overrides, e.g. num_envs=2048")
+    parser.add_argument("--env-set", nargs="*", default=[], metavar="FIELD=VALUE",
+                        help="env config fields while training, on top of the skill spec's "
+                             "train_overrides and train_only_overrides, e.g. "
+                             "healthy_z=[0.2,1.0] min_up=-1 (the Ant's health as Brax's)")
     parser.add_argument("--max-seconds", type=float, default=None,
                         help="stop training after this wall time (snapshots: <out>_partial)")
     parser.add_argument("--log-every", type=int, default=10, help="updates between logs")
@@ -596,7 +610,9 @@ def main(argv: list[str] | None = None) -> None:
         cls = envs_mjx.env_class(args.env)
     skills = skills_of(cls)
     args.commands = args.commands or skills.commands
-    env = cls(**dict(skills.train_overrides))
+    env = cls(**dict(skills.train_overrides))  # the skills are evaluated on this one
+    env_overrides = {**skills.train_only_overrides, **_parse_fields(env.config, args.env_set)}
+    train_env = cls(**{**skills.train_overrides, **env_overrides}) if env_overrides else env
     device = jax.devices()[0].device_kind
     if args.evaluate:
         policy, meta = load_primitives(args.evaluate)
@@ -612,6 +628,7 @@ def main(argv: list[str] | None = None) -> None:
                 "command": " ".join(["python -m gcrl_ltl.training.primitives",
                                      *(argv or sys.argv[1:])]),
                 "ppo": dataclasses.asdict(cfg), "switch_prob": args.switch_prob,
+                "env_overrides": env_overrides,
                 "training_commands": command_names(commands), "seed": args.seed,
                 "device": device, "versions": versions(),
                 "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
@@ -619,7 +636,7 @@ def main(argv: list[str] | None = None) -> None:
         def snapshot(policy: nn.Params, log: dict[str, Any]) -> None:
             save_primitives(f"{out}_partial", policy, skills, env, {**meta, "log": log})
 
-        policy, log = train_primitives(env, skills, cfg, switch_prob=args.switch_prob,
+        policy, log = train_primitives(train_env, skills, cfg, switch_prob=args.switch_prob,
                                        commands=commands, log_every=args.log_every,
                                        max_seconds=args.max_seconds,
                                        on_log=snapshot if args.max_seconds else None)
