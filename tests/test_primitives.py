@@ -311,3 +311,16 @@ def test_the_cpu_trained_ant_primitives_walk_each_way():
     for name in P.DIRECTIONS:
         assert steady[name]["v_dir"] >= 0.5, (name, steady[name])
         assert recorded[name]["v_dir"] >= 0.5, (name, recorded[name])
+
+
+def test_env_and_ppo_overrides_of_the_skills_cli_are_refused_in_one_line():
+    config = ant.default_config()
+    assert P._parse_fields(config, ["min_up=0.9", "healthy_z=[0.2,0.75]"]) == {
+        "min_up": 0.9, "healthy_z": (0.2, 0.75)}
+    for bad, message in (("bogus=1", "a field of Ant16RoomsConfig"), ("min_up", "FIELD=VALUE"),
+                         ("min_up=high", "min_up takes a float"),
+                         ("healthy_z=0.2", "healthy_z takes a tuple in JSON")):
+        with pytest.raises(SystemExit, match=message):
+            P._parse_fields(config, [bad])
+    with pytest.raises(SystemExit, match="num_envs takes a int"):
+        P._parse_overrides(P.skill_ppo_config(ant.ANT_SKILLS), ["num_envs=many"])

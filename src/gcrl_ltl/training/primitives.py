@@ -562,8 +562,12 @@ def _parse_fields(like: Any, items: list[str]) -> dict[str, Any]:
             raise SystemExit(f"error: expected FIELD=VALUE with a field of "
                              f"{type(like).__name__}, got {item!r}")
         kind = type(getattr(like, name))
-        parsed = json.loads(value) if kind in (tuple, bool) else kind(value)
-        fields[name] = tuple(parsed) if kind is tuple else parsed
+        try:
+            parsed = json.loads(value) if kind in (tuple, bool) else kind(value)
+            fields[name] = tuple(parsed) if kind is tuple else parsed
+        except (ValueError, TypeError):
+            raise SystemExit(f"error: {item!r}: {name} takes a {kind.__name__}"
+                             + (" in JSON, e.g. [0.2,0.75]" if kind is tuple else "")) from None
     return fields
 
 
