@@ -90,10 +90,10 @@ def print_row(family: str, ours: list[float], ablation: list[float], seconds: fl
 
 
 def rule_texts(agent: LTLAgent) -> dict[str, str]:
-    """The agent's acting rules as their options write them (``A,B`` or ``off``)."""
-    def text(pair):  # a whole number as itself (a window of 10**6 steps is no "1e+06")
-        return "off" if pair is None else ",".join(
-            str(x) if isinstance(x, int) else f"{x:g}" for x in pair)
+    """The agent's acting rules as their options write them (``A,B[,C]`` or ``off``)."""
+    def text(numbers):  # a whole number as itself (a window of 10**6 steps is no "1e+06")
+        return "off" if numbers is None else ",".join(
+            str(x) if isinstance(x, int) else f"{x:g}" for x in numbers)
     return {k: text(getattr(agent.setup, k)) for k in RULES}
 
 

@@ -180,12 +180,12 @@ def check_unstick(unstick: tuple[int, float] | tuple[int, float, float] | bool |
     Raises:
         ValueError: anything else, in one line.
     """
-    from gcrl_ltl.acting.execution import STALL_TEMPERATURE
+    from gcrl_ltl.acting.execution import stall_rule
 
     if unstick is False or unstick is None:
         return None
     try:
-        window, distance, temperature = (*unstick, STALL_TEMPERATURE)[:3]
+        window, distance, temperature = stall_rule(unstick)
         ok = (len(unstick) in (2, 3) and int(window) == window and window >= 1
               and not isinstance(window, bool) and float(distance) > 0
               and float(temperature) > 0)

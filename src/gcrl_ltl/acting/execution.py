@@ -57,6 +57,13 @@ ESCAPE_TEMPERATURE = 0.05
 STALL_TEMPERATURE = 100.0
 
 
+def stall_rule(unstick: Sequence[float]) -> tuple[Any, ...]:
+    """``(window, distance[, temperature])`` as the triple, with
+    :data:`STALL_TEMPERATURE` where no temperature is given (not checked:
+    :func:`gcrl_ltl.acting.agent_envs.check_unstick` checks it)."""
+    return (*unstick, STALL_TEMPERATURE)[:3]
+
+
 class Tables(NamedTuple):
     """The subset constructions of a batch's tasks, padded (see :class:`Tracker`).
 
@@ -252,9 +259,8 @@ def make_segment(agent: Any, timeout: int, exclusive: bool):
     relative = setup.gamma ** -TARGET_LEAD if q_scores and TARGET_LEAD is not None else None
     turn_temperature = agent.turn_temperature
     unstick = setup.unstick
-    # (window, distance) or (window, distance, temperature)
-    window_distance, stall_temperature = ((unstick[:2], (*unstick, STALL_TEMPERATURE)[2])
-                                          if unstick else (None, STALL_TEMPERATURE))
+    window, distance, stall_temperature = (stall_rule(unstick) if unstick
+                                           else (None, None, STALL_TEMPERATURE))
 
     def rule(q, v, pos, neg, avoid, stay, sigma, rng, hold, explore, wander, tried, enters):
         temperature = jnp.where(wander, jnp.float32(stall_temperature),
@@ -279,7 +285,7 @@ def make_segment(agent: Any, timeout: int, exclusive: bool):
         explore = c.stalled >= patience
         # a policy at a fixed point of its own mode (parked beside the goal, pushing
         # into a wall's corner) draws its actions nearly uniformly until it moves again
-        wander = (stalled_in_place(c.xy, c.t, *window_distance) & (pos != 0)
+        wander = (stalled_in_place(c.xy, c.t, window, distance) & (pos != 0)
                   & ~plans.hold[rows, c.ptr]) if unstick else jnp.zeros_like(explore)
         # actions already taken here for this plan step come last (no loops); only where
         # the position is the state (Q-scored moves: a robot at rest repeats its position)

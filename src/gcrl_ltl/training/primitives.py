@@ -616,7 +616,6 @@ def main(argv: list[str] | None = None) -> None:
     args.commands = args.commands or skills.commands
     env = cls(**dict(skills.train_overrides))  # the skills are evaluated on this one
     env_overrides = {**skills.train_only_overrides, **_parse_fields(env.config, args.env_set)}
-    train_env = cls(**{**skills.train_overrides, **env_overrides}) if env_overrides else env
     device = jax.devices()[0].device_kind
     if args.evaluate:
         policy, meta = load_primitives(args.evaluate)
@@ -640,6 +639,7 @@ def main(argv: list[str] | None = None) -> None:
         def snapshot(policy: nn.Params, log: dict[str, Any]) -> None:
             save_primitives(f"{out}_partial", policy, skills, env, {**meta, "log": log})
 
+        train_env = cls(**{**skills.train_overrides, **env_overrides}) if env_overrides else env
         policy, log = train_primitives(train_env, skills, cfg, switch_prob=args.switch_prob,
                                        commands=commands, log_every=args.log_every,
                                        max_seconds=args.max_seconds,
